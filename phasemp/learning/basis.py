@@ -1,0 +1,87 @@
+"""Normalised Gaussian features over phase (paper Eq. 2, with its missing minus sign restored)."""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from phasemp.errors import InvalidParameterError
+
+__all__ = ["GaussianBasis"]
+
+
+class GaussianBasis:
+    """Normalised radial basis functions on the phase interval [0, 1].
+
+    ``b_k(phase) = exp(-(phase - c_k)^2 / (2 h^2))`` with centres ``c_k = (k - 1) / (N - 1)``, and
+    ``Phi_k = b_k / sum_j b_j`` (Eq. 2). ``h`` is the width (standard deviation) of each bell; the
+    paper's ``h_k = 0.15`` read as a variance makes the nine normalised features numerically
+    collinear, read as a width they are well conditioned.
+
+    Args:
+        n_basis: Number of features N (at least 2).
+        width: Standard deviation h of each bell, in units of phase (> 0).
+    """
+
+    def __init__(self, n_basis: int = 9, width: float = 0.15) -> None:
+        if int(n_basis) != n_basis or n_basis < 2:
+            raise InvalidParameterError(f"expected n_basis an integer >= 2, got {n_basis!r}")
+        if not np.isfinite(width) or width <= 0:
+            raise InvalidParameterError(f"expected width > 0, got {width!r}")
+        self.n_basis = int(n_basis)
+        self.width = float(width)
+        self.centers = np.linspace(0.0, 1.0, self.n_basis)
+
+    def __repr__(self) -> str:
+        return f"GaussianBasis(n_basis={self.n_basis}, width={self.width})"
+
+    def features(self, phase: ArrayLike, derivative: int = 0) -> np.ndarray:
+        """Features or their derivatives with respect to phase.
+
+        Args:
+            phase: Phases, shape (n_phase,) (or a scalar), in [0, 1]. Values outside are
+                evaluated as they are (the features extend smoothly).
+            derivative: 0 for Phi, 1 for dPhi/dphase, 2 for d2Phi/dphase2.
+
+        Returns:
+            Array of shape (n_phase, n_basis).
+        """
+        return self.features_and_derivatives(phase, max_derivative=derivative)[derivative]
+
+    def features_and_derivatives(
+        self, phase: ArrayLike, max_derivative: int = 2
+    ) -> tuple[np.ndarray, ...]:
+        """Features and their phase derivatives up to ``max_derivative`` in one pass.
+
+        Args:
+            phase: Phases, shape (n_phase,) (or a scalar).
+            max_derivative: Highest derivative wanted, 0, 1 or 2.
+
+        Returns:
+            Tuple of ``max_derivative + 1`` arrays of shape (n_phase, n_basis): Phi, dPhi/dphase,
+            d2Phi/dphase2.
+        """
+        if max_derivative not in (0, 1, 2):
+            raise InvalidParameterError(f"expected derivative 0, 1 or 2, got {max_derivative!r}")
+        x = np.atleast_1d(np.asarray(phase, dtype=float))[:, None]
+        h2 = self.width**2
+        d = x - self.centers[None, :]
+        # Shift each row's exponent by that of its nearest centre (its largest): the ratios are
+        # unchanged and nothing underflows, however far outside [0, 1] the phase lies.
+        step = 1.0 / (self.n_basis - 1)
+        nearest = self.centers[np.rint(np.clip(x, 0.0, 1.0) / step).astype(int)]
+        b = np.exp(((x - nearest) ** 2 - d**2) / (2.0 * h2))
+        s0 = b.sum(axis=1, keepdims=True)
+        phi = b / s0
+        if max_derivative == 0:
+            return (phi,)
+        # b' = -b d / h^2, b'' = b (d^2 / h^4 - 1 / h^2)
+        db = -b * d / h2
+        s1 = db.sum(axis=1, keepdims=True)
+        dphi = db / s0 - b * s1 / s0**2
+        if max_derivative == 1:
+            return phi, dphi
+        ddb = b * (d**2 / h2**2 - 1.0 / h2)
+        s2 = ddb.sum(axis=1, keepdims=True)
+        ddphi = ddb / s0 - 2.0 * db * s1 / s0**2 - b * s2 / s0**2 + 2.0 * b * s1**2 / s0**3
+        return phi, dphi, ddphi

@@ -1,0 +1,179 @@
+"""Sigmoidal phase profiles (paper Eq. 5, as corrected in DESIGN.md point 2)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike
+from scipy import special
+
+from phasemp.errors import InvalidParameterError
+
+__all__ = ["BetaPhase", "LinearPhase"]
+
+# Inside this margin of s = 0 or 1 the beta density is evaluated at the margin: for a < 1 or b < 1
+# it is infinite at the ends and the derivatives would not be finite.
+_EDGE = 1e-12
+
+
+@dataclass(frozen=True)
+class BetaPhase:
+    """Phase profile ``phase(t) = I_{a,b}(s)``, ``s = clip((t - delta1) / D, 0, 1)``.
+
+    ``D = t_ref + delta2 - delta1`` is the movement's duration and ``I_{a,b}`` the regularised
+    incomplete beta function. ``a = b = 2`` gives ``3 s^2 - 2 s^3`` (zero phase velocity at both
+    ends), ``a = b = 1`` the linear profile, ``a = 2, b = 1`` a profile that ends at full speed.
+
+    Attributes:
+        a: First shape parameter (> 0).
+        b: Second shape parameter (> 0).
+        delta1: Shift of the movement's onset relative to the reference, in [s].
+        delta2: Shift of the movement's end relative to the reference end ``t_ref``, in [s].
+        t_ref: Reference duration of the demonstration set, in [s] (> 0).
+    """
+
+    a: float = 2.0
+    b: float = 2.0
+    delta1: float = 0.0
+    delta2: float = 0.0
+    t_ref: float = 1.0
+
+    def __post_init__(self) -> None:
+        for name in ("a", "b", "delta1", "delta2", "t_ref"):
+            value = getattr(self, name)
+            if not np.isfinite(value):
+                raise InvalidParameterError(f"expected a finite {name}, got {value!r}")
+            object.__setattr__(self, name, float(value))
+        if self.a <= 0 or self.b <= 0:
+            raise InvalidParameterError(f"expected a > 0 and b > 0, got a={self.a}, b={self.b}")
+        if self.t_ref <= 0:
+            raise InvalidParameterError(f"expected t_ref > 0, got {self.t_ref}")
+        if self.duration <= 0:
+            raise InvalidParameterError(
+                "expected a positive duration t_ref + delta2 - delta1, "
+                f"got {self.t_ref} + {self.delta2} - {self.delta1} = {self.duration}"
+            )
+
+    @property
+    def duration(self) -> float:
+        """Duration ``D = t_ref + delta2 - delta1`` of the movement, in [s]."""
+        return self.t_ref + self.delta2 - self.delta1
+
+    @property
+    def t_end(self) -> float:
+        """Time at which the phase reaches 1, in [s]."""
+        return self.t_ref + self.delta2
+
+    def normalized_time(self, t: ArrayLike) -> np.ndarray:
+        """The clipped normalised time s.
+
+        Args:
+            t: Times, shape (n_steps,), in [s].
+
+        Returns:
+            s, shape (n_steps,), in [0, 1].
+        """
+        t_arr = np.atleast_1d(np.asarray(t, dtype=float))
+        return np.clip((t_arr - self.delta1) / self.duration, 0.0, 1.0)
+
+    def phase(self, t: ArrayLike) -> np.ndarray:
+        """Phase at times ``t``.
+
+        Args:
+            t: Times, shape (n_steps,), in [s].
+
+        Returns:
+            Phase, shape (n_steps,), in [0, 1].
+        """
+        return np.asarray(special.betainc(self.a, self.b, self.normalized_time(t)))
+
+    def phase_velocity(self, t: ArrayLike) -> np.ndarray:
+        """First time derivative of the phase, ``beta_pdf(s) / D``.
+
+        Args:
+            t: Times, shape (n_steps,), in [s].
+
+        Returns:
+            dphase/dt, shape (n_steps,), in [1/s]; zero before the onset and after the end.
+        """
+        t_arr = np.atleast_1d(np.asarray(t, dtype=float))
+        s = (t_arr - self.delta1) / self.duration
+        inside = (s >= 0.0) & (s <= 1.0)
+        return np.where(inside, self._density(s), 0.0) / self.duration
+
+    def phase_acceleration(self, t: ArrayLike) -> np.ndarray:
+        """Second time derivative of the phase, ``beta_pdf'(s) / D^2``.
+
+        Args:
+            t: Times, shape (n_steps,), in [s].
+
+        Returns:
+            d2phase/dt2, shape (n_steps,), in [1/s^2]; zero outside the movement.
+        """
+        t_arr = np.atleast_1d(np.asarray(t, dtype=float))
+        s = (t_arr - self.delta1) / self.duration
+        inside = (s >= 0.0) & (s <= 1.0)
+        sc = np.clip(s, _EDGE, 1.0 - _EDGE)
+        slope = self._density(sc) * ((self.a - 1.0) / sc - (self.b - 1.0) / (1.0 - sc))
+        return np.where(inside, slope, 0.0) / self.duration**2
+
+    def time_of_phase(self, phase: ArrayLike) -> np.ndarray:
+        """Inverse of :meth:`phase` on the movement: ``t = delta1 + D * I^-1_{a,b}(phase)``.
+
+        Args:
+            phase: Phases, shape (n_phase,), in [0, 1].
+
+        Returns:
+            Times, shape (n_phase,), in [s], within [delta1, t_end].
+
+        Raises:
+            InvalidParameterError: A phase outside [0, 1].
+        """
+        p = np.atleast_1d(np.asarray(phase, dtype=float))
+        if not np.all((p >= 0.0) & (p <= 1.0)):
+            bad = p[~((p >= 0.0) & (p <= 1.0))][0]
+            raise InvalidParameterError(f"expected phases in [0, 1], got {bad}")
+        return self.delta1 + self.duration * np.asarray(special.betaincinv(self.a, self.b, p))
+
+    def with_shifts(self, delta1: float, delta2: float) -> BetaPhase:
+        """The same shape and reference with other shifts (a new profile)."""
+        return BetaPhase(self.a, self.b, delta1, delta2, self.t_ref)
+
+    def to_array(self) -> np.ndarray:
+        """Parameters as ``[a, b, delta1, delta2, t_ref]``, shape (5,)."""
+        return np.array([self.a, self.b, self.delta1, self.delta2, self.t_ref])
+
+    @classmethod
+    def from_array(cls, params: ArrayLike) -> BetaPhase:
+        """Inverse of :meth:`to_array`."""
+        a, b, d1, d2, t_ref = np.asarray(params, dtype=float).reshape(5)
+        return cls(float(a), float(b), float(d1), float(d2), float(t_ref))
+
+    def _density(self, s: np.ndarray) -> np.ndarray:
+        sc = np.clip(s, _EDGE, 1.0 - _EDGE)
+        log_pdf = (
+            (self.a - 1.0) * np.log(sc)
+            + (self.b - 1.0) * np.log1p(-sc)
+            - special.betaln(self.a, self.b)
+        )
+        return np.exp(log_pdf)
+
+
+def LinearPhase(t_start: float, t_end: float, t_ref: float | None = None) -> BetaPhase:  # noqa: N802
+    """The linear profile from ``t_start`` to ``t_end`` (``a = b = 1``).
+
+    This is the classic ProMP normalisation: each demonstration's time divided by its own
+    duration.
+
+    Args:
+        t_start: Time at which the phase is 0, in [s].
+        t_end: Time at which the phase is 1, in [s] (> t_start).
+        t_ref: Reference duration to express the shifts against, in [s]; defaults to
+            ``t_end - t_start`` (both shifts then zero when ``t_start`` is 0).
+
+    Returns:
+        A :class:`BetaPhase` with ``a = b = 1``.
+    """
+    ref = float(t_end - t_start) if t_ref is None else float(t_ref)
+    return BetaPhase(1.0, 1.0, float(t_start), float(t_end) - ref, ref)

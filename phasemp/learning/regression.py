@@ -1,0 +1,154 @@
+"""Weights of demonstrations under given phase profiles (ridge regression, paper Eq. 4).
+
+Demonstrations of one set may differ in length; they are padded to a common length and masked,
+so every operation below is vectorised over demonstrations.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from phasemp.learning.basis import GaussianBasis
+
+__all__ = ["PaddedDemonstrations", "WeightFit", "fit_weights"]
+
+
+@dataclass(frozen=True)
+class PaddedDemonstrations:
+    """A set of demonstrations padded to a common length.
+
+    Attributes:
+        t: Times, shape (n_demos, n_max), in [s]; padding repeats the last time.
+        y: Samples, shape (n_demos, n_max, n_dims); padding repeats the last sample.
+        ydot: Time derivatives of the samples (finite differences), shape (n_demos, n_max, n_dims),
+            in units per [s].
+        mask: True for real samples, shape (n_demos, n_max).
+        counts: Number of real samples per demonstration, shape (n_demos,).
+    """
+
+    t: np.ndarray
+    y: np.ndarray
+    ydot: np.ndarray
+    mask: np.ndarray
+    counts: np.ndarray
+
+    @classmethod
+    def from_arrays(
+        cls, t_list: Sequence[np.ndarray], y_list: Sequence[np.ndarray]
+    ) -> PaddedDemonstrations:
+        """Pad validated arrays: ``t_list[i]`` (n_i,), ``y_list[i]`` (n_i, n_dims)."""
+        counts = np.array([len(t) for t in t_list])
+        n, n_max, n_dims = len(t_list), int(counts.max()), y_list[0].shape[1]
+        t = np.empty((n, n_max))
+        y = np.empty((n, n_max, n_dims))
+        ydot = np.zeros((n, n_max, n_dims))
+        mask = np.zeros((n, n_max), dtype=bool)
+        for i, (ti, yi) in enumerate(zip(t_list, y_list, strict=True)):
+            k = len(ti)
+            t[i, :k], t[i, k:] = ti, ti[-1]
+            y[i, :k], y[i, k:] = yi, yi[-1]
+            ydot[i, :k] = np.gradient(yi, ti, axis=0)
+            mask[i, :k] = True
+        return cls(t, y, ydot, mask, counts)
+
+    @property
+    def t_first(self) -> np.ndarray:
+        """Time of each demonstration's first sample, shape (n_demos,), in [s]."""
+        return self.t[:, 0]
+
+    @property
+    def t_last(self) -> np.ndarray:
+        """Time of each demonstration's last sample, shape (n_demos,), in [s]."""
+        return self.t[np.arange(len(self.counts)), self.counts - 1]
+
+    def resample(self, tq: np.ndarray, derivative: bool = False) -> np.ndarray:
+        """Linear interpolation of every demonstration at its own query times.
+
+        Args:
+            tq: Query times, shape (n_demos, n_query), in [s]; clamped to each recording.
+            derivative: Interpolate ``ydot`` instead of ``y``; zero outside the recording.
+
+        Returns:
+            Values, shape (n_demos, n_query, n_dims).
+        """
+        n, n_max = self.t.shape
+        t0, t1 = self.t_first[:, None], self.t_last[:, None]
+        inside = (tq >= t0) & (tq <= t1)
+        tc = np.clip(tq, t0, t1)
+        # One searchsorted over all rows: offset each row's (relative) times by a gap larger
+        # than any recording, so the rows cannot interleave.
+        span = float((self.t_last - self.t_first).max()) + 1.0
+        offset = (np.arange(n) * span)[:, None]
+        # Padding repeats each row's last time, so the flattened array stays sorted.
+        flat_t = (self.t - t0 + offset).ravel()
+        idx = np.searchsorted(flat_t, (tc - t0 + offset).ravel(), side="right") - 1
+        rows = np.repeat(np.arange(n), tq.shape[1])
+        lo = np.clip(idx - rows * n_max, 0, self.counts[rows] - 2)
+        ta = self.t[rows, lo]
+        tb = self.t[rows, lo + 1]
+        frac = ((tc.ravel() - ta) / (tb - ta))[:, None]
+        values = self.ydot if derivative else self.y
+        out = (1.0 - frac) * values[rows, lo] + frac * values[rows, lo + 1]
+        out = out.reshape(n, tq.shape[1], -1)
+        if derivative:
+            out = out * inside[..., None]
+        return out
+
+
+@dataclass(frozen=True)
+class WeightFit:
+    """Ridge fit of each demonstration against the features at its own phases.
+
+    Attributes:
+        W: Weights, shape (n_demos, n_basis, n_dims) (column d holds dimension d's weights).
+        residual: Residuals ``y - Phi W`` (zero at padding), shape (n_demos, n_max, n_dims).
+        cost: Mean squared residual per demonstration, summed over dimensions, shape (n_demos,).
+        Phi: Features at the samples' phases (zero at padding), shape (n_demos, n_max, n_basis).
+        A: Normal matrices ``Phi^T Phi / n + ridge I``, shape (n_demos, n_basis, n_basis).
+    """
+
+    W: np.ndarray
+    residual: np.ndarray
+    cost: np.ndarray
+    Phi: np.ndarray
+    A: np.ndarray
+
+    def flat_weights(self) -> np.ndarray:
+        """Weights as dimension-major vectors, shape (n_demos, n_dims * n_basis)."""
+        return np.swapaxes(self.W, 1, 2).reshape(self.W.shape[0], -1)
+
+
+def fit_weights(
+    batch: PaddedDemonstrations,
+    phase: np.ndarray,
+    basis: GaussianBasis,
+    ridge: float,
+    features: np.ndarray | None = None,
+) -> WeightFit:
+    """Ridge least squares of every demonstration against ``Phi(phase)`` (Eq. 4).
+
+    Args:
+        batch: The padded demonstrations.
+        phase: Phase of every sample, shape (n_demos, n_max), in [0, 1].
+        basis: The features.
+        ridge: Ridge factor added to ``Phi^T Phi / n_steps`` (dimensionless, >= 0).
+        features: ``Phi(phase)`` if already computed, shape (n_demos, n_max, n_basis).
+
+    Returns:
+        The fit; see :class:`WeightFit`.
+    """
+    n, n_max = phase.shape
+    m = batch.mask[..., None]
+    if features is None:
+        features = basis.features(phase.ravel()).reshape(n, n_max, -1)
+    Phi = features * m
+    inv_n = (1.0 / batch.counts)[:, None, None]
+    PhiT = np.swapaxes(Phi, 1, 2)
+    A = (PhiT @ Phi) * inv_n + ridge * np.eye(basis.n_basis)
+    W = np.linalg.solve(A, (PhiT @ batch.y) * inv_n)
+    residual = (batch.y - Phi @ W) * m
+    cost = (residual**2).sum(axis=(1, 2)) / batch.counts
+    return WeightFit(W, residual, cost, Phi, A)

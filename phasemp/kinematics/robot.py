@@ -1,0 +1,481 @@
+"""RobotModel: a Pinocchio model reduced to the joints that move, with its end effector and limits.
+
+A :class:`RobotModel` wraps a :class:`pinocchio.Model` whose unmoved joints (grippers, other limbs,
+a floating base) are locked at a reference configuration with :func:`pinocchio.buildReducedModel`,
+so its configuration ``q`` has exactly one entry per moved joint (``n_q == n_v``). It owns one
+:class:`pinocchio.Data` that every call reuses: a ``RobotModel`` is cheap to call, not thread-safe.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Sequence
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+from numpy.typing import ArrayLike
+
+from phasemp.errors import InvalidParameterError, UnknownNameError
+
+__all__ = ["DEFAULT_ACCELERATION_LIMIT", "RobotModel"]
+
+DEFAULT_ACCELERATION_LIMIT = 10.0
+"""Acceleration limit of every joint when none is given, in [rad/s^2] (or [m/s^2] if prismatic).
+
+URDF files carry no acceleration limits; 10 rad/s^2 is a conservative figure for arms such as the
+Panda (whose datasheet allows 7.5-20 rad/s^2)."""
+
+_REFERENCE_FRAMES = {
+    "local_world_aligned": pin.ReferenceFrame.LOCAL_WORLD_ALIGNED,
+    "local": pin.ReferenceFrame.LOCAL,
+    "world": pin.ReferenceFrame.WORLD,
+}
+
+
+class RobotModel:
+    """A robot's kinematics over the joints it moves, its end-effector frame and its joint limits.
+
+    Args:
+        model: The full Pinocchio model (it is not modified).
+        ee_frame: Name of the end-effector frame, the default ``frame`` of every method.
+        joints: Names of the joints to move, each revolute or prismatic with one degree of freedom.
+            ``None`` moves every joint on the kinematic chain from the root to ``ee_frame``. The
+            order of ``q`` is the model's order, whatever the order given here.
+        q_lock: Configuration of the full model, shape (model.nq,), in [rad] or [m]: the locked
+            joints stay at its values and the moved joints' values make :attr:`q_reference`.
+            Defaults to :func:`pinocchio.neutral`.
+        velocity_limits: Velocity limits, scalar or shape (n_q,), in [rad/s]; defaults to the
+            model's ``velocityLimit``.
+        acceleration_limits: Acceleration limits, scalar or shape (n_q,), in [rad/s^2]; defaults to
+            :data:`DEFAULT_ACCELERATION_LIMIT`.
+        visual_model: Optional visual geometry of ``model``, reduced along with it (for previews).
+        collision_model: Optional collision geometry of ``model``, reduced along with it.
+        name: A name for messages and previews.
+
+    Raises:
+        UnknownNameError: ``ee_frame`` or a joint name is not in the model (the message lists the
+            valid names).
+        InvalidParameterError: A moved joint is not a 1-DoF revolute or prismatic joint, or an
+            array has the wrong shape or a non-positive limit.
+    """
+
+    def __init__(
+        self,
+        model: pin.Model,
+        ee_frame: str,
+        joints: Sequence[str] | None = None,
+        q_lock: ArrayLike | None = None,
+        *,
+        velocity_limits: ArrayLike | None = None,
+        acceleration_limits: ArrayLike = DEFAULT_ACCELERATION_LIMIT,
+        visual_model: pin.GeometryModel | None = None,
+        collision_model: pin.GeometryModel | None = None,
+        name: str | None = None,
+    ) -> None:
+        full_frames = _frame_ids(model)
+        if ee_frame not in full_frames:
+            raise UnknownNameError(
+                f"frame {ee_frame!r} not found; frames are: {_listing(full_frames)}"
+            )
+        moved = _moved_joint_ids(model, full_frames[ee_frame], joints)
+        q_full = pin.neutral(model) if q_lock is None else np.asarray(q_lock, dtype=float)
+        if q_full.shape != (model.nq,) or not np.all(np.isfinite(q_full)):
+            raise InvalidParameterError(
+                f"expected q_lock of shape (model.nq,) = ({model.nq},) and finite, "
+                f"got shape {q_full.shape}"
+            )
+        locked = [j for j in range(1, model.njoints) if j not in moved]
+        _check_joint_frames(model, locked)
+        geometries = [g for g in (visual_model, collision_model) if g is not None]
+        try:
+            if geometries:
+                self._model, reduced = pin.buildReducedModel(model, geometries, locked, q_full)
+            else:
+                self._model, reduced = pin.buildReducedModel(model, locked, q_full), []
+        except ValueError as error:  # e.g. frames out of order, or names used twice
+            locked_names = [model.names[j] for j in locked]
+            raise InvalidParameterError(
+                f"pinocchio.buildReducedModel cannot lock {locked_names} in this model: {error}"
+            ) from error
+        reduced_iter = iter(reduced)
+        self.visual_model = next(reduced_iter) if visual_model is not None else None
+        self.collision_model = next(reduced_iter) if collision_model is not None else None
+        self._data = self._model.createData()
+        self._frame_ids = _frame_ids(self._model)
+        self._ee_frame = ee_frame
+        self.name = name if name is not None else (model.name or "robot")
+        self._joint_names = tuple(self._model.names[j] for j in range(1, self._model.njoints))
+        self._q_reference = _frozen(q_full[[model.idx_qs[j] for j in moved]])
+        self._n_q = n_q = int(self._model.nq)
+        self._lower = _frozen(self._model.lowerPositionLimit)
+        self._upper = _frozen(self._model.upperPositionLimit)
+        if velocity_limits is None:
+            velocity_limits = self._model.velocityLimit
+        self._velocity = _frozen(_limits_array(velocity_limits, n_q, "velocity_limits"))
+        self._acceleration = _frozen(_limits_array(acceleration_limits, n_q, "acceleration_limits"))
+
+    # ---------------------------------------------------------------- constructors
+
+    @classmethod
+    def from_example_robot_data(
+        cls,
+        name: str,
+        *,
+        ee_frame: str,
+        joints: Sequence[str] | None = None,
+        q_lock: ArrayLike | None = None,
+        velocity_limits: ArrayLike | None = None,
+        acceleration_limits: ArrayLike = DEFAULT_ACCELERATION_LIMIT,
+    ) -> RobotModel:
+        """Load a robot of ``example_robot_data``, locking its unmoved joints at the loader's q0.
+
+        Args:
+            name: Name of the robot in ``example_robot_data`` (e.g. ``"panda"``, ``"z1"``).
+            ee_frame: Name of the end-effector frame.
+            joints: Joints to move; see :class:`RobotModel`.
+            q_lock: Full configuration, shape (model.nq,), at which unmoved joints are locked;
+                defaults to the loader's ``q0`` (the Panda's fingers at 1 mm and 0 mm).
+            velocity_limits: See :class:`RobotModel`, in [rad/s].
+            acceleration_limits: See :class:`RobotModel`, in [rad/s^2].
+
+        Returns:
+            The robot model, with its visual and collision geometry.
+
+        Raises:
+            UnknownNameError: ``name`` is not an ``example_robot_data`` robot.
+        """
+        import example_robot_data
+        from example_robot_data.robots_loader import ROBOTS
+
+        if name not in ROBOTS:
+            raise UnknownNameError(
+                f"robot {name!r} not in example_robot_data; robots are: {_listing(ROBOTS)}"
+            )
+        wrapper = example_robot_data.load(name)
+        if q_lock is None:
+            q_lock = getattr(wrapper, "q0", None)
+        return cls(
+            wrapper.model,
+            ee_frame,
+            joints,
+            q_lock,
+            velocity_limits=velocity_limits,
+            acceleration_limits=acceleration_limits,
+            visual_model=wrapper.visual_model,
+            collision_model=wrapper.collision_model,
+            name=name,
+        )
+
+    @classmethod
+    def from_urdf(
+        cls,
+        path: str | Path,
+        *,
+        ee_frame: str,
+        package_dirs: Sequence[str | Path] | None = None,
+        joints: Sequence[str] | None = None,
+        q_lock: ArrayLike | None = None,
+        load_geometry: bool = True,
+        velocity_limits: ArrayLike | None = None,
+        acceleration_limits: ArrayLike = DEFAULT_ACCELERATION_LIMIT,
+    ) -> RobotModel:
+        """Load a robot from a URDF file.
+
+        Args:
+            path: Path of the URDF file.
+            ee_frame: Name of the end-effector frame.
+            package_dirs: Directories where ``package://`` mesh paths are resolved.
+            joints: Joints to move; see :class:`RobotModel`.
+            q_lock: Full configuration, shape (model.nq,), at which unmoved joints are locked.
+            load_geometry: Also load the visual and collision meshes (needs them on disk).
+            velocity_limits: See :class:`RobotModel`, in [rad/s].
+            acceleration_limits: See :class:`RobotModel`, in [rad/s^2].
+
+        Returns:
+            The robot model.
+
+        Raises:
+            InvalidParameterError: The file does not exist.
+        """
+        path = Path(path)
+        if not path.is_file():
+            raise InvalidParameterError(f"expected a URDF file, got {str(path)!r} (not found)")
+        visual = collision = None
+        if load_geometry:
+            dirs = [str(d) for d in package_dirs or []]
+            model, collision, visual = pin.buildModelsFromUrdf(str(path), dirs)
+        else:
+            model = pin.buildModelFromUrdf(str(path))
+        return cls(
+            model,
+            ee_frame,
+            joints,
+            q_lock,
+            velocity_limits=velocity_limits,
+            acceleration_limits=acceleration_limits,
+            visual_model=visual,
+            collision_model=collision,
+            name=path.stem,
+        )
+
+    # ---------------------------------------------------------------- description
+
+    @property
+    def model(self) -> pin.Model:
+        """The reduced Pinocchio model: its joints are exactly :attr:`joint_names`."""
+        return self._model
+
+    @property
+    def n_q(self) -> int:
+        """Number of moved joints: size of a configuration (and of a velocity)."""
+        return self._n_q
+
+    @property
+    def joint_names(self) -> tuple[str, ...]:
+        """Names of the moved joints, in the order of ``q``."""
+        return self._joint_names
+
+    @property
+    def frame_names(self) -> tuple[str, ...]:
+        """Names of the frames (first occurrence of each), in the model's order."""
+        return tuple(self._frame_ids)
+
+    @property
+    def ee_frame(self) -> str:
+        """Name of the end-effector frame, the default ``frame`` of every method."""
+        return self._ee_frame
+
+    @property
+    def q_reference(self) -> np.ndarray:
+        """Reference configuration, shape (n_q,), in [rad]; read-only."""
+        return self._q_reference
+
+    @property
+    def lower_position_limits(self) -> np.ndarray:
+        """Lower joint position limits, shape (n_q,), in [rad]; read-only."""
+        return self._lower
+
+    @property
+    def upper_position_limits(self) -> np.ndarray:
+        """Upper joint position limits, shape (n_q,), in [rad]; read-only."""
+        return self._upper
+
+    @property
+    def velocity_limits(self) -> np.ndarray:
+        """Joint speed limits (symmetric), shape (n_q,), in [rad/s]; read-only."""
+        return self._velocity
+
+    @property
+    def acceleration_limits(self) -> np.ndarray:
+        """Joint acceleration limits (symmetric), shape (n_q,), in [rad/s^2]; read-only."""
+        return self._acceleration
+
+    def frame_id(self, frame: str | None = None) -> int:
+        """Index of a frame in :attr:`model` (``None``: the end effector).
+
+        Raises:
+            UnknownNameError: No frame has this name (the message lists the frames).
+        """
+        name = self._ee_frame if frame is None else frame
+        try:
+            return self._frame_ids[name]
+        except KeyError:
+            raise UnknownNameError(
+                f"frame {name!r} not found; frames are: {_listing(self._frame_ids)}"
+            ) from None
+
+    def random_configuration(
+        self, rng: np.random.Generator | int | None = None, n_steps: int | None = None
+    ) -> np.ndarray:
+        """Configurations drawn uniformly within the position limits (clipped to [-pi, pi]).
+
+        Returns:
+            Shape (n_q,), or (n_steps, n_q) if ``n_steps`` is given, in [rad].
+        """
+        gen = np.random.default_rng(rng)
+        lower = np.maximum(self._lower, -np.pi)
+        upper = np.minimum(self._upper, np.pi)
+        shape = (self.n_q,) if n_steps is None else (n_steps, self.n_q)
+        return gen.uniform(lower, upper, size=shape)
+
+    def __repr__(self) -> str:
+        return f"RobotModel(name={self.name!r}, n_q={self.n_q}, ee_frame={self._ee_frame!r})"
+
+    # ---------------------------------------------------------------- kinematics
+
+    def forward_kinematics(self, q: ArrayLike, frame: str | None = None) -> np.ndarray:
+        """Placement of a frame in the world, ``T_world_frame``.
+
+        Args:
+            q: Configuration, shape (n_q,) or (n_steps, n_q), in [rad].
+            frame: Frame name; ``None`` is :attr:`ee_frame`.
+
+        Returns:
+            Homogeneous transform, shape (4, 4) or (n_steps, 4, 4), translation in [m].
+        """
+        fid = self.frame_id(frame)
+        qs = _as_configuration(q, self._n_q)
+        model, data = self._model, self._data
+        if qs.ndim == 1:
+            pin.forwardKinematics(model, data, qs)
+            return pin.updateFramePlacement(model, data, fid).homogeneous
+        out = np.empty((len(qs), 4, 4))
+        for k, qk in enumerate(qs):
+            pin.forwardKinematics(model, data, qk)
+            out[k] = pin.updateFramePlacement(model, data, fid).homogeneous
+        return out
+
+    def frame_position(self, q: ArrayLike, frame: str | None = None) -> np.ndarray:
+        """Position of a frame's origin in the world frame.
+
+        Args:
+            q: Configuration, shape (n_q,) or (n_steps, n_q), in [rad].
+            frame: Frame name; ``None`` is :attr:`ee_frame`.
+
+        Returns:
+            Position, shape (3,) or (n_steps, 3), in [m], world frame.
+        """
+        return self.forward_kinematics(q, frame)[..., :3, 3]
+
+    def frame_jacobian(
+        self, q: ArrayLike, frame: str | None = None, reference: str = "local_world_aligned"
+    ) -> np.ndarray:
+        """Jacobian of a frame's twist with respect to the joint velocities.
+
+        Args:
+            q: Configuration, shape (n_q,) or (n_steps, n_q), in [rad].
+            frame: Frame name; ``None`` is :attr:`ee_frame`.
+            reference: ``"local_world_aligned"`` (twist of the frame origin, axes of the world),
+                ``"local"`` (twist in the frame itself) or ``"world"`` (spatial twist, at the world
+                origin).
+
+        Returns:
+            Jacobian, shape (6, n_q) or (n_steps, 6, n_q): linear rows first in [m/rad], then
+            angular rows in [rad/rad].
+        """
+        return self.frame_pose_and_jacobian(q, frame, reference)[1]
+
+    def frame_pose_and_jacobian(
+        self, q: ArrayLike, frame: str | None = None, reference: str = "local_world_aligned"
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Placement and Jacobian of a frame in one pass (see :meth:`frame_jacobian`).
+
+        Returns:
+            ``T_world_frame`` of shape (4, 4) or (n_steps, 4, 4) (translation in [m]), and the
+            Jacobian of shape (6, n_q) or (n_steps, 6, n_q), linear rows first.
+        """
+        if reference not in _REFERENCE_FRAMES:
+            raise UnknownNameError(
+                f"reference {reference!r} not known; references are: {_listing(_REFERENCE_FRAMES)}"
+            )
+        rf = _REFERENCE_FRAMES[reference]
+        fid = self.frame_id(frame)
+        qs = _as_configuration(q, self._n_q)
+        model, data = self._model, self._data
+        if qs.ndim == 1:
+            jacobian = pin.computeFrameJacobian(model, data, qs, fid, rf)
+            return data.oMf[fid].homogeneous, jacobian
+        poses = np.empty((len(qs), 4, 4))
+        jacobians = np.empty((len(qs), 6, self._n_q))
+        for k, qk in enumerate(qs):
+            jacobians[k] = pin.computeFrameJacobian(model, data, qk, fid, rf)
+            poses[k] = data.oMf[fid].homogeneous
+        return poses, jacobians
+
+
+_SUPPORTED_JOINTS = frozenset(
+    f"JointModel{kind}"
+    for kind in ("RX", "RY", "RZ", "RevoluteUnaligned", "PX", "PY", "PZ", "PrismaticUnaligned")
+)
+
+
+def _frozen(array: ArrayLike) -> np.ndarray:
+    out = np.array(array, dtype=float)
+    out.flags.writeable = False
+    return out
+
+
+def _listing(names: Iterable[str]) -> str:
+    return ", ".join(names)
+
+
+def _frame_ids(model: pin.Model) -> dict[str, int]:
+    """Frame name -> index of its first occurrence (some URDFs repeat a name)."""
+    ids: dict[str, int] = {}
+    for index, frame in enumerate(model.frames):
+        ids.setdefault(frame.name, index)
+    return ids
+
+
+def _moved_joint_ids(model: pin.Model, ee_frame_id: int, joints: Sequence[str] | None) -> list[int]:
+    """Indices of the joints to move, in the model's order, each checked to be 1-DoF."""
+    if joints is None:
+        chain = [int(j) for j in model.supports[model.frames[ee_frame_id].parentJoint]][1:]
+        if not chain:
+            raise InvalidParameterError(
+                f"frame {model.frames[ee_frame_id].name!r} is fixed to the world: no joint moves it"
+            )
+    else:
+        valid = list(model.names)[1:]
+        unknown = [j for j in joints if j not in valid]
+        if unknown:
+            raise UnknownNameError(f"joint {unknown[0]!r} not found; joints are: {_listing(valid)}")
+        if len(set(joints)) != len(joints) or not joints:
+            raise InvalidParameterError(
+                f"expected distinct joint names, at least one, got {list(joints)}"
+            )
+        chain = sorted(model.getJointId(j) for j in joints)
+    for j in chain:
+        kind = model.joints[j].shortname()
+        if kind not in _SUPPORTED_JOINTS or model.nqs[j] != 1 or model.nvs[j] != 1:
+            raise InvalidParameterError(
+                f"joint {model.names[j]!r} is a {kind} (nq={model.nqs[j]}, nv={model.nvs[j]}); "
+                "only 1-DoF revolute and prismatic joints can be moved: pass joints= without it "
+                "to lock it"
+            )
+    return chain
+
+
+def _check_joint_frames(model: pin.Model, locked: Sequence[int]) -> None:
+    """Check that each locked joint has a frame of its name, in joint order.
+
+    :func:`pinocchio.buildReducedModel` walks the frames forward looking for each locked joint's
+    frame in turn and reads past the end (a crash, not an exception) when one is missing.
+    """
+    names = [frame.name for frame in model.frames]
+    position = 0
+    for joint in locked:
+        try:
+            position = names.index(model.names[joint], position)
+        except ValueError:
+            raise InvalidParameterError(
+                f"joint {model.names[joint]!r} cannot be locked: no frame of its name follows the "
+                "frames of the joints before it; a model built by hand needs "
+                "model.addJointFrame(joint_id, parent_frame) right after each addJoint"
+            ) from None
+
+
+def _as_configuration(q: ArrayLike, n_q: int) -> np.ndarray:
+    """A configuration (n_q,) or a batch (n_steps, n_q) as a C-contiguous float array, checked."""
+    qs = np.asarray(q, dtype=float)
+    if qs.ndim not in (1, 2) or qs.shape[-1] != n_q:
+        raise InvalidParameterError(
+            f"expected q of shape (n_q,) = ({n_q},) or (n_steps, {n_q}), got shape {qs.shape}"
+        )
+    if not np.isfinite(qs).all():
+        raise InvalidParameterError("expected finite q, got NaN or infinite entries")
+    return qs if qs.flags.c_contiguous else np.ascontiguousarray(qs)
+
+
+def _limits_array(value: ArrayLike, n_q: int, name: str) -> np.ndarray:
+    """A limit given as a scalar or per joint, broadcast to shape (n_q,) and checked positive."""
+    raw = np.asarray(value, dtype=float)
+    try:
+        out = np.broadcast_to(raw, (n_q,)).copy()
+    except ValueError:
+        raise InvalidParameterError(
+            f"expected {name} scalar or of shape (n_q,) = ({n_q},), got shape {raw.shape}"
+        ) from None
+    if np.any(np.isnan(out)) or np.any(out <= 0.0):
+        raise InvalidParameterError(f"expected {name} positive (pass {name}=), got {out}")
+    return out

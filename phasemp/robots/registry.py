@@ -1,0 +1,223 @@
+"""The robots phasemp knows by name: the Panda, the UR5, planar arms and example_robot_data arms.
+
+``load_robot("panda")`` gives the Panda's 7 arm joints (fingers locked) with its tool centre point
+as the end effector; ``load_robot("planar2")`` a planar 2-link arm built with Pinocchio's
+model-building API. Any other arm of ``example_robot_data`` loads given its end-effector frame,
+moving the joints on the chain from its root to that frame.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+
+import numpy as np
+import pinocchio as pin
+from numpy.typing import ArrayLike
+
+from phasemp.errors import InvalidParameterError, UnknownNameError
+from phasemp.kinematics import DEFAULT_ACCELERATION_LIMIT, RobotModel
+
+__all__ = ["PLANAR_BASE_POSITION", "build_planar_arm", "load_robot", "robot_names"]
+
+PLANAR_BASE_POSITION = (0.0, -0.25, 0.0)
+"""Base of the planar arms in the world, (x, y, z) in [m].
+
+The reaching data set starts at (0, 0) with targets 0.25 m away at 30-150 degrees: with the base
+one target distance behind the start, the start and the targets lie 0.25-0.49 m from the base,
+inside the workspace of two 0.3 m links and away from its singular boundaries."""
+
+_PANDA_JOINTS = tuple(f"panda_joint{i}" for i in range(1, 8))
+_UR_JOINTS = (
+    "shoulder_pan_joint",
+    "shoulder_lift_joint",
+    "elbow_joint",
+    "wrist_1_joint",
+    "wrist_2_joint",
+    "wrist_3_joint",
+)
+
+
+def load_robot(name: str, ee_frame: str | None = None) -> RobotModel:
+    """Load a robot by name.
+
+    Args:
+        name: ``"panda"`` (7 arm joints, fingers locked, default frame ``"panda_hand_tcp"``),
+            ``"ur5"`` (6 joints, default frame ``"tool0"``), ``"planar2"`` / ``"planar3"``
+            (planar arms of 0.3 m links, frame ``"ee"``; see :func:`build_planar_arm`), or any
+            other robot of ``example_robot_data`` (then ``ee_frame`` is required).
+        ee_frame: End-effector frame; ``None`` takes the robot's default.
+
+    Returns:
+        The robot model.
+
+    Raises:
+        UnknownNameError: ``name`` is not a known robot, or ``ee_frame`` not one of its frames
+            (the message lists the valid names).
+        InvalidParameterError: ``ee_frame`` is ``None`` for a robot without a default (the
+            message lists its frames).
+    """
+    if name in _PRESETS:
+        return _PRESETS[name](ee_frame)
+    from example_robot_data.robots_loader import ROBOTS
+
+    if name not in ROBOTS:
+        raise UnknownNameError(
+            f"robot {name!r} not found; phasemp robots are: {', '.join(robot_names())}; "
+            f"example_robot_data robots are: {', '.join(sorted(ROBOTS))}"
+        )
+    if ee_frame is None:
+        import example_robot_data
+
+        frames = dict.fromkeys(f.name for f in example_robot_data.load(name).model.frames)
+        raise InvalidParameterError(
+            f"robot {name!r} has no default end-effector frame: pass ee_frame=, one of: "
+            f"{', '.join(frames)}"
+        )
+    return RobotModel.from_example_robot_data(name, ee_frame=ee_frame)
+
+
+def robot_names() -> list[str]:
+    """Names of the robots with phasemp defaults (joint set, end-effector frame), sorted."""
+    return sorted(_PRESETS)
+
+
+def build_planar_arm(
+    link_lengths: Sequence[float],
+    *,
+    name: str = "planar",
+    ee_frame: str = "ee",
+    base_position: ArrayLike = PLANAR_BASE_POSITION,
+    position_limit: float = 2.9,
+    velocity_limit: float = 2.0,
+    acceleration_limit: float = DEFAULT_ACCELERATION_LIMIT,
+    link_mass: float = 1.0,
+    q_reference: ArrayLike | None = None,
+) -> RobotModel:
+    """A planar serial arm of revolute joints about the world z axis, moving in the x-y plane.
+
+    Joint ``joint{i}`` turns link ``link{i}`` (a thin rod of length ``link_lengths[i-1]`` along
+    its local x axis); frame ``ee`` is at the tip of the last link. At q = 0 the arm lies along
+    the world x axis.
+
+    Args:
+        link_lengths: Length of each link, shape (n_q,), in [m].
+        name: Name of the robot.
+        ee_frame: End-effector frame of the model (``"ee"``, or e.g. ``"link2"``); every joint
+            moves whichever it is.
+        base_position: Position of the first joint in the world, shape (3,), in [m].
+        position_limit: Symmetric joint position limit, in [rad].
+        velocity_limit: Symmetric joint velocity limit, in [rad/s].
+        acceleration_limit: Symmetric joint acceleration limit, in [rad/s^2].
+        link_mass: Mass of each link, in [kg].
+        q_reference: Reference configuration, shape (n_q,), in [rad]; defaults to every joint
+            after the first bent by 45 degrees (away from the straight-arm singularity).
+
+    Returns:
+        The robot model, with capsule visual geometry if ``coal`` is available.
+    """
+    lengths = np.asarray(link_lengths, dtype=float)
+    if lengths.ndim != 1 or lengths.size == 0 or np.any(lengths <= 0.0):
+        raise InvalidParameterError(
+            f"expected link_lengths positive of shape (n_q,), got {lengths.tolist()}"
+        )
+    if position_limit <= 0.0 or velocity_limit <= 0.0:
+        raise InvalidParameterError(
+            "expected positive limits, got position_limit="
+            f"{position_limit}, velocity_limit={velocity_limit}"
+        )
+    model = pin.Model()
+    model.name = name
+    parent, frame, offset = 0, 0, np.asarray(base_position, dtype=float)
+    for i, length in enumerate(lengths, start=1):
+        joint = model.addJoint(
+            parent,
+            pin.JointModelRZ(),
+            pin.SE3(np.eye(3), offset),
+            f"joint{i}",
+            np.array([100.0]),
+            np.array([velocity_limit]),
+            np.array([-position_limit]),
+            np.array([position_limit]),
+        )
+        rod = pin.SE3(np.eye(3), np.array([length / 2.0, 0.0, 0.0]))
+        model.appendBodyToJoint(joint, _rod_inertia(link_mass, float(length)), rod)
+        frame = model.addJointFrame(joint, frame)
+        frame = model.addBodyFrame(f"link{i}", joint, pin.SE3.Identity(), frame)
+        parent, offset = joint, np.array([length, 0.0, 0.0])
+    model.addFrame(
+        pin.Frame("ee", parent, frame, pin.SE3(np.eye(3), offset), pin.FrameType.OP_FRAME)
+    )
+    if q_reference is None:
+        q_reference = np.r_[0.0, np.full(lengths.size - 1, np.pi / 4.0)]
+    elif np.shape(q_reference) != lengths.shape:
+        raise InvalidParameterError(
+            f"expected q_reference of shape (n_q,) = {lengths.shape}, got {np.shape(q_reference)}"
+        )
+    return RobotModel(
+        model,
+        ee_frame,
+        [f"joint{i}" for i in range(1, lengths.size + 1)],
+        q_lock=q_reference,
+        acceleration_limits=acceleration_limit,
+        visual_model=_capsules(model, lengths),
+        name=name,
+    )
+
+
+def _rod_inertia(mass: float, length: float) -> pin.Inertia:
+    """Inertia of a thin rod along x about its centre, in [kg], [m], [kg m^2]."""
+    moment = mass * length**2 / 12.0
+    return pin.Inertia(mass, np.zeros(3), np.diag([1e-6, moment, moment]))
+
+
+def _capsules(model: pin.Model, lengths: np.ndarray) -> pin.GeometryModel | None:
+    """Visual geometry of the planar links: one capsule of radius 2 cm per link, along x."""
+    try:
+        import coal
+    except ImportError:
+        return None
+    geometry = pin.GeometryModel()
+    along_x = pin.SE3(pin.utils.rotate("y", np.pi / 2.0), np.zeros(3))
+    for i, length in enumerate(lengths, start=1):
+        placement = pin.SE3(along_x.rotation, np.array([length / 2.0, 0.0, 0.0]))
+        shape = coal.Capsule(0.02, float(length))
+        link = pin.GeometryObject(
+            f"link{i}_capsule", i, model.getFrameId(f"link{i}"), placement, shape
+        )
+        link.meshColor = np.array([0.9, 0.5, 0.1, 1.0])
+        geometry.addGeometryObject(link)
+    return geometry
+
+
+def _panda(ee_frame: str | None) -> RobotModel:
+    if ee_frame is not None:
+        return RobotModel.from_example_robot_data("panda", ee_frame=ee_frame, joints=_PANDA_JOINTS)
+    try:
+        return RobotModel.from_example_robot_data(
+            "panda", ee_frame="panda_hand_tcp", joints=_PANDA_JOINTS
+        )
+    except UnknownNameError:  # example_robot_data releases without the TCP frame
+        return RobotModel.from_example_robot_data(
+            "panda", ee_frame="panda_hand", joints=_PANDA_JOINTS
+        )
+
+
+def _ur5(ee_frame: str | None) -> RobotModel:
+    return RobotModel.from_example_robot_data(
+        "ur5", ee_frame=ee_frame or "tool0", joints=_UR_JOINTS
+    )
+
+
+def _planar(n_links: int) -> Callable[[str | None], RobotModel]:
+    def build(ee_frame: str | None) -> RobotModel:
+        return build_planar_arm([0.3] * n_links, name=f"planar{n_links}", ee_frame=ee_frame or "ee")
+
+    return build
+
+
+_PRESETS: dict[str, Callable[[str | None], RobotModel]] = {
+    "panda": _panda,
+    "planar2": _planar(2),
+    "planar3": _planar(3),
+    "ur5": _ur5,
+}

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -13,7 +13,7 @@ from phasemp.errors import InvalidDemonstrationError
 __all__ = ["Demonstration", "DemonstrationSplit", "validate_demonstrations"]
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Demonstration:
     """One recorded movement.
 
@@ -24,12 +24,14 @@ class Demonstration:
         label: Name of the movement class this demonstration belongs to ("" when unlabelled).
         phase: The phase that generated the data, shape (n_steps,), in [0, 1], when known
             (synthetic data sets); ``None`` otherwise.
+
+    Records compare by identity (their arrays make ``==`` ambiguous); compare fields instead.
     """
 
     t: np.ndarray
     y: np.ndarray
     label: str = ""
-    phase: np.ndarray | None = field(default=None, compare=False)
+    phase: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         t, y = _checked_arrays(self.t, self.y)

@@ -156,8 +156,10 @@ class _Objective:
         fit_weight: float,
         ridge: float,
         n_grid: int,
+        ignore_offsets: bool = False,
     ) -> None:
         self.batch, self.basis, self.variant = batch, basis, variant
+        self.ignore_offsets = ignore_offsets
         self.fit_weight, self.ridge = fit_weight, ridge
         self.grid = np.linspace(0.0, 1.0, n_grid)
         self.Phi_grid = basis.features(self.grid)
@@ -198,8 +200,16 @@ class _Objective:
 
     def _curves(self, state: _State, wf: WeightFit, u: np.ndarray) -> np.ndarray:
         if self.variant == "mp":
-            return self.Phi_grid @ wf.W
-        return self.batch.resample(self._grid_times(state, u))
+            curves = self.Phi_grid @ wf.W
+        else:
+            curves = self.batch.resample(self._grid_times(state, u))
+        return self._centred(curves)
+
+    def _centred(self, curves: np.ndarray) -> np.ndarray:
+        """Curves (n_demos, n_grid, n_dims) less their mean over phase, if offsets are ignored."""
+        if not self.ignore_offsets:
+            return curves
+        return curves - curves.mean(axis=1, keepdims=True)
 
     def evaluate(self, state: _State) -> _Evaluation:
         """Fit residuals and phase-domain curves of a state."""
@@ -241,14 +251,12 @@ class _Objective:
         u = self._grid_u(state)
         curves = self._curves(state, wf, u)
         if self.variant == "mp":
-            dist_cols = [(self.Phi_grid @ dW).reshape(n, -1) for dW in dW_cols]
+            dist_cols = [self.Phi_grid @ dW for dW in dW_cols]
         else:
             # Eq. 7's derivative: the demonstration's velocity at the warped times.
             vel = batch.resample(self._grid_times(state, u), derivative=True)
-            dist_cols = [
-                (vel * (1.0 - u)[..., None]).reshape(n, -1),
-                (vel * u[..., None]).reshape(n, -1),
-            ]
+            dist_cols = [vel * (1.0 - u)[..., None], vel * u[..., None]]
+        dist_cols = [self._centred(col).reshape(n, -1) for col in dist_cols]
         evaluation = _Evaluation(wf.cost, curves)
         return _Linearisation(
             evaluation,
@@ -288,16 +296,21 @@ def _classic_state(batch: PaddedDemonstrations) -> _State:
 def _detected_state(batch: PaddedDemonstrations, a: float, b: float, level: float) -> _State:
     """Profiles placed where each recording's progress crosses ``level`` and ``1 - level``.
 
-    Progress is the distance from the first sample (dimensions scaled by their range) over its
-    largest value; under a profile of shape (a, b) it crosses those levels at the normalised
-    times ``I^-1_{a,b}(level)`` and ``I^-1_{a,b}(1 - level)``, which fixes onset and duration.
-    For rest-to-rest movements this starts the search near the movement instead of at the
-    recording's ends, where the flat tails of a sigmoid are a local minimum.
+    Progress is the path length travelled so far over the whole path length (dimensions scaled
+    by their range, speeds below twice the recording's tenth-percentile speed counted as rest, so
+    sensor noise during rest adds nothing). Under a profile of shape (a, b) it crosses those
+    levels near the normalised times ``I^-1_{a,b}(level)`` and ``I^-1_{a,b}(1 - level)``, which
+    fixes onset and duration. For rest-to-rest movements this starts the search near the
+    movement instead of at the recording's ends, where the flat tails of a sigmoid make a local
+    minimum.
     """
     span = batch.y.max(axis=1, keepdims=True) - batch.y.min(axis=1, keepdims=True)
-    dist = np.linalg.norm((batch.y - batch.y[:, :1]) / np.maximum(span, 1e-12), axis=2)
-    dist = np.where(batch.mask, dist, 0.0)
-    progress = dist / np.maximum(dist.max(axis=1, keepdims=True), 1e-12)
+    step = np.linalg.norm(np.diff(batch.y / np.maximum(span, 1e-12), axis=1), axis=2)
+    step = np.where(batch.mask[:, 1:], step, np.nan)
+    floor = 2.0 * np.nanpercentile(step, 10, axis=1, keepdims=True)
+    step = np.nan_to_num(np.maximum(step - floor, 0.0))
+    path = np.concatenate([np.zeros((len(step), 1)), np.cumsum(step, axis=1)], axis=1)
+    progress = path / np.maximum(path[:, -1:], 1e-12)
     rows = np.arange(len(batch.counts))
     t_lo = batch.t[rows, np.argmax(progress >= level, axis=1)]
     t_hi = batch.t[rows, np.argmax(progress >= 1.0 - level, axis=1)]
@@ -460,6 +473,7 @@ def alignment_cost(
     fit_weight: float = 1.0,
     ridge: float = 1e-6,
     n_grid: int = 100,
+    ignore_offsets: bool = True,
 ) -> float:
     """The alignment objective of a set of profiles (mean over demonstrations).
 
@@ -472,12 +486,13 @@ def alignment_cost(
         fit_weight: Weight of the fit residual term (>= 0).
         ridge: Ridge factor of the weight fit.
         n_grid: Number of points of the phase grid.
+        ignore_offsets: As in :func:`align_demonstrations`.
 
     Returns:
         The cost, in squared units of y.
     """
     batch = PaddedDemonstrations.from_arrays(list(demos_t), list(demos_y))
-    objective = _Objective(batch, basis, variant, fit_weight, ridge, n_grid)
+    objective = _Objective(batch, basis, variant, fit_weight, ridge, n_grid, ignore_offsets)
     state = _State(
         np.array([p.a for p in profiles]),
         np.array([p.b for p in profiles]),
@@ -498,6 +513,7 @@ def align_demonstrations(
     ridge: float = 1e-6,
     n_grid: int = 100,
     min_duration: float = 0.25,
+    ignore_offsets: bool = True,
     max_iter: int = 200,
     tol: float = 1e-6,
     progress: bool = False,
@@ -517,6 +533,9 @@ def align_demonstrations(
         ridge: Ridge factor of the weight fit (dimensionless, >= 0).
         n_grid: Number of points of the phase grid of the distance term.
         min_duration: Floor on each movement's duration, as a fraction of its recording (0, 1].
+        ignore_offsets: Compare the demonstrations in the phase domain up to a constant offset
+            each (their mean over phase removed). Timing cannot explain an offset, and without
+            this a set that differs by offsets (the parabolas of Fig. 2) is warped to hide them.
         max_iter: Most alternation steps per shape.
         tol: Relative decrease of the cost below which a step counts as no progress.
         progress: Show a tqdm progress bar.
@@ -532,7 +551,7 @@ def align_demonstrations(
         raise InvalidParameterError(f"expected min_duration in (0, 1], got {min_duration!r}")
     candidates = _shape_candidates(shape)
     batch = PaddedDemonstrations.from_arrays(list(demos_t), list(demos_y))
-    objective = _Objective(batch, basis, variant, fit_weight, ridge, n_grid)
+    objective = _Objective(batch, basis, variant, fit_weight, ridge, n_grid, ignore_offsets)
     bounds = _Bounds(batch, min_duration)
     classic = _classic_state(batch)
     classic_fit = objective.fit(classic)
@@ -562,7 +581,7 @@ def align_demonstrations(
     for field_name in ("a", "b", "onset", "end"):
         getattr(state, field_name)[keep] = getattr(classic, field_name)[keep]
     fit = objective.fit(state)
-    if _weight_spread(fit) > _weight_spread(classic_fit):
+    if keep.all() or _weight_spread(fit) > _weight_spread(classic_fit):
         state, fit, keep = classic.copy(), classic_fit, np.ones(len(keep), dtype=bool)
         chosen = (1.0, 1.0)
     cost = objective.evaluate(state).cost(fit_weight)

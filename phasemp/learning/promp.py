@@ -42,6 +42,8 @@ class ProMP:
         fit_weight: Weight of the fit residual in the alignment objective.
         ridge: Ridge factor of the weight fit (added to ``Phi^T Phi / n_steps``).
         min_duration: Floor on each aligned duration, as a fraction of its recording.
+        ignore_offsets: Align the demonstrations up to a constant offset each (see
+            :func:`~phasemp.learning.alignment.align_demonstrations`).
         max_iter: Most alignment iterations per shape.
         min_phase_std: Floor on the deviation of p(phase | t), in units of phase.
         progress: Show a tqdm progress bar while aligning.
@@ -74,6 +76,7 @@ class ProMP:
         fit_weight: float = 1.0,
         ridge: float = 1e-6,
         min_duration: float = 0.25,
+        ignore_offsets: bool = True,
         max_iter: int = 200,
         min_phase_std: float = 0.02,
         progress: bool = False,
@@ -86,6 +89,7 @@ class ProMP:
             raise InvalidParameterError(f"expected ridge >= 0, got {ridge!r}")
         self.ridge = float(ridge)
         self.min_duration = min_duration
+        self.ignore_offsets = bool(ignore_offsets)
         self.max_iter = int(max_iter)
         self.min_phase_std = float(min_phase_std)
         self.progress = progress
@@ -121,6 +125,7 @@ class ProMP:
                 fit_weight=self.fit_weight,
                 ridge=self.ridge,
                 min_duration=self.min_duration,
+                ignore_offsets=self.ignore_offsets,
                 max_iter=self.max_iter,
                 progress=self.progress,
             )

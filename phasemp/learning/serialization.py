@@ -54,6 +54,7 @@ def save_promp(model: ProMP, path: str | Path) -> None:
             model.min_duration,
             model.max_iter,
             model.min_phase_std,
+            model.ignore_offsets,
         ],
         dtype=float,
     )
@@ -130,7 +131,7 @@ def _from_arrays(a: dict[str, np.ndarray]) -> ProMP:
     missing = [k for k in _ARRAYS if k not in a]
     if missing:
         raise ModelFormatError(f"expected arrays {missing} in the file, they are missing")
-    n_basis, width, fit_weight, ridge, min_duration, max_iter, min_std = a["settings"]
+    n_basis, width, fit_weight, ridge, min_duration, max_iter, min_std, offsets = a["settings"]
     shape_setting = a["setting_shape"]
     shape: tuple[float, float] | str = (
         "auto"
@@ -145,6 +146,7 @@ def _from_arrays(a: dict[str, np.ndarray]) -> ProMP:
         fit_weight=float(fit_weight),
         ridge=float(ridge),
         min_duration=float(min_duration),
+        ignore_offsets=bool(offsets),
         max_iter=int(max_iter),
         min_phase_std=float(min_std),
     )

@@ -11,16 +11,15 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
-from phasemp.datasets import reaching
+from phasemp.datasets import DemonstrationSplit, reaching
 from phasemp.learning import ProMP
 
 
 def run(out_dir: Path, label: str = "mov1") -> dict[str, float]:
-    """Draw the figure for one class into ``out_dir``; return the alignment's figures."""
+    """Draw the figure for one class into ``out_dir``; return the table of every class."""
     out_dir.mkdir(parents=True, exist_ok=True)
     demos = reaching(seed=0).by_label(label)
     aligned = ProMP().fit(demos, align=True)
-    classic = ProMP().fit(demos, align=False)
     t_grid = np.linspace(0.0, max(d.t[-1] for d in demos), 200)  # [s]
     phase = np.linspace(0.0, 1.0, 200)
 
@@ -46,14 +45,24 @@ def run(out_dir: Path, label: str = "mov1") -> dict[str, float]:
     fig.tight_layout()
     fig.savefig(out_dir / f"fig4_reaching_{label}.png", dpi=120)
     plt.close(fig)
-    result = aligned.alignment_result_
-    assert result is not None
-    return {
-        "alignment cost, classic [m^2]": result.classic_cost,
-        "alignment cost, aligned [m^2]": result.cost,
-        "trace cov_w, classic [m^2]": float(np.trace(classic.cov_w_)),
-        "trace cov_w, aligned [m^2]": float(np.trace(aligned.cov_w_)),
-    }
+    return table(reaching(seed=0))
+
+
+def table(data: DemonstrationSplit) -> dict[str, float]:
+    """Alignment cost and trace of cov_w with and without alignment, for every class."""
+    rows: dict[str, float] = {}
+    for label in data.labels:
+        demos = data.by_label(label)
+        aligned = ProMP().fit(demos, align=True)
+        classic = ProMP().fit(demos, align=False)
+        result = aligned.alignment_result_
+        assert result is not None
+        rows[f"{label} alignment cost, classic [m^2]"] = result.classic_cost
+        rows[f"{label} alignment cost, aligned [m^2]"] = result.cost
+        rows[f"{label} trace cov_w, classic [m^2]"] = float(np.trace(classic.cov_w_))
+        rows[f"{label} trace cov_w, aligned [m^2]"] = float(np.trace(aligned.cov_w_))
+        rows[f"{label} demos kept classic"] = float(result.kept_classic.sum())
+    return rows
 
 
 if __name__ == "__main__":

@@ -436,9 +436,12 @@ class ProMP:
             rows.append(H)
             targets.append(vp.value)
             covs.append(np.asarray(vp.cov))
-        return self.condition_linear(
-            np.vstack(rows), np.concatenate(targets), linalg.block_diag(*covs)
-        )
+        R = np.zeros((sum(len(c) for c in covs),) * 2)
+        start = 0
+        for c in covs:
+            R[start : start + len(c), start : start + len(c)] = c
+            start += len(c)
+        return self.condition_linear(np.vstack(rows), np.concatenate(targets), R)
 
     def condition_linear(self, H: ArrayLike, target: ArrayLike, cov: ArrayLike) -> ProMP:
         """The model conditioned on a linear observation ``H w = target + noise(cov)``.
@@ -468,17 +471,19 @@ class ProMP:
         HS = H @ self.cov_w_
         S = HS @ H.T + R
         try:
-            cho = linalg.cho_factor(0.5 * (S + S.T), lower=True)
-        except linalg.LinAlgError:
+            # S = L L^T proves S positive definite; K = HS^T S^-1 = (L^-1 HS)^T L^-1.
+            L_inv = np.linalg.inv(np.linalg.cholesky(0.5 * (S + S.T)))
+        except np.linalg.LinAlgError:
             raise InvalidViaPointError(
                 "the via-points' innovation covariance is singular: they constrain the same "
                 "thing twice with zero covariance"
             ) from None
-        K = linalg.cho_solve(cho, HS).T
+        K = (L_inv @ HS).T @ L_inv
         mean = self.mean_w_ + K @ (target - H @ self.mean_w_)
         IKH = np.eye(self.n_weights) - K @ H
-        cov_new = IKH @ self.cov_w_ @ IKH.T + K @ R @ K.T
-        return self.with_weight_distribution(mean, 0.5 * (cov_new + cov_new.T))
+        KR = K @ R
+        cov_new = IKH @ self.cov_w_ @ IKH.T + KR @ K.T
+        return self._replaced(mean, 0.5 * (cov_new + cov_new.T))
 
     def with_weight_distribution(self, mean_w: ArrayLike, cov_w: ArrayLike) -> ProMP:
         """A copy of this model with another weight distribution (shapes as mean_w_, cov_w_)."""
@@ -490,9 +495,13 @@ class ProMP:
                 f"expected mean_w {self.mean_w_.shape} and cov_w {self.cov_w_.shape}, "
                 f"got {mean.shape} and {cov.shape}"
             )
+        return self._replaced(mean, 0.5 * (cov + cov.T))
+
+    def _replaced(self, mean_w: np.ndarray, cov_w: np.ndarray) -> ProMP:
+        """A shallow copy with another (already checked) weight distribution."""
         new = object.__new__(ProMP)
         new.__dict__.update(self.__dict__)
-        new.mean_w_, new.cov_w_, new._factor = mean, cov, None
+        new.mean_w_, new.cov_w_, new._factor = mean_w, cov_w, None
         return new
 
     # ------------------------------------------------------------------ files

@@ -87,13 +87,17 @@ def _checked_cov(cov: ArrayLike | None, k: int) -> np.ndarray:
         c = np.eye(k) * float(c)
     if c.shape != (k, k) or not np.all(np.isfinite(c)):
         raise InvalidViaPointError(f"expected a finite covariance of shape ({k}, {k}), got {c!r}")
-    if not np.allclose(c, c.T, rtol=1e-10, atol=1e-14):
+    scale = float(np.abs(c).max()) if k else 0.0
+    if k and float(np.abs(c - c.T).max()) > 1e-10 * scale:
         raise InvalidViaPointError(f"expected a symmetric covariance, got {c.tolist()}")
-    eig = np.linalg.eigvalsh(c) if k else np.zeros(0)
-    if eig.size and eig.min() < -1e-12 * max(1.0, float(np.abs(eig).max())):
-        raise InvalidViaPointError(
-            f"expected a positive semi-definite covariance, got eigenvalue {eig.min():.3g}"
-        )
+    if k and not np.all(np.diag(c) >= 0.0):
+        raise InvalidViaPointError(f"expected non-negative variances, got {np.diag(c).tolist()}")
+    if k > 1 and np.count_nonzero(c - np.diag(np.diag(c))):
+        low = float(np.linalg.eigvalsh(c)[0])
+        if low < -1e-12 * scale:
+            raise InvalidViaPointError(
+                f"expected a positive semi-definite covariance, got eigenvalue {low:.3g}"
+            )
     return c
 
 

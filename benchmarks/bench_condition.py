@@ -43,8 +43,10 @@ def main() -> None:
         lambda: peer.condition_position(target, cov, t=0.5, t_max=1.0), repeats, number
     )
     print(f"movement_primitives 0.9.1 condition_position:     {theirs * 1e6:8.1f} us")
-    print(f"ratio phasemp / movement_primitives: {ours / theirs:5.2f} (built once), "
-          f"{ours_built / theirs:5.2f} (built per call)   (target <= 1)")
+    print(
+        f"ratio phasemp / movement_primitives: {ours / theirs:5.2f} (built once), "
+        f"{ours_built / theirs:5.2f} (built per call)   (target <= 1)"
+    )
 
 
 if __name__ == "__main__":

@@ -31,8 +31,10 @@ def main() -> None:
     aligned = median_seconds(lambda: fit(True), repeats=7)
     classic = median_seconds(lambda: fit(False), repeats=7)
     print(f"# bench_fit: {NOISE_NOTE}")
-    print(f"fit with alignment, {n_demos} demos in {len(classes)} classes: {aligned * 1e3:8.1f} ms"
-          f"   (target <= 500 ms)")
+    print(
+        f"fit with alignment, {n_demos} demos in {len(classes)} classes: {aligned * 1e3:8.1f} ms"
+        f"   (target <= 500 ms)"
+    )
     print(f"fit without alignment (classic ProMP):            {classic * 1e3:8.1f} ms")
     try:
         from movement_primitives.promp import ProMP as PeerProMP
@@ -49,12 +51,17 @@ def main() -> None:
 
     peer = median_seconds(peer_fit, repeats=7)
     print(f"movement_primitives 0.9.1 imitate (no alignment): {peer * 1e3:8.1f} ms")
-    print(f"ratio aligned / peer classic: {aligned / peer:6.2f}   classic / peer: {classic / peer:6.2f}")
+    print(
+        f"ratio aligned / peer classic: {aligned / peer:6.2f}   "
+        f"classic / peer: {classic / peer:6.2f}"
+    )
     for demos, label in zip(classes, data.labels, strict=True):
         a = ProMP().fit(demos, align=True)
         c = ProMP().fit(demos, align=False)
-        print(f"  {label}: trace cov_w aligned / classic = "
-              f"{np.trace(a.cov_w_) / np.trace(c.cov_w_):.3f}")
+        print(
+            f"  {label}: trace cov_w aligned / classic = "
+            f"{np.trace(a.cov_w_) / np.trace(c.cov_w_):.3f}"
+        )
 
 
 if __name__ == "__main__":

@@ -1,0 +1,267 @@
+"""The alignment objective of :mod:`phasemp.learning.alignment`, vectorised over demonstrations.
+
+Internal to :mod:`phasemp.learning`: a state holds every demonstration's profile (shape, onset
+and end times); the objective evaluates Eq. 7's distance and the fit residual of each
+demonstration, and linearises both with analytic derivatives.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import special
+
+from phasemp.learning.basis import GaussianBasis
+from phasemp.learning.phase import BetaPhase
+from phasemp.learning.regression import PaddedDemonstrations, WeightFit, fit_weights
+
+__all__ = [
+    "AlignmentObjective",
+    "AlignmentState",
+    "Evaluation",
+    "Linearisation",
+    "WindowBounds",
+    "classic_state",
+    "detected_state",
+]
+
+_EDGE = 1e-9
+
+
+@dataclass
+class AlignmentState:
+    """Per-demonstration profile parameters: shape (a, b), onset and end times in [s]."""
+
+    a: np.ndarray
+    b: np.ndarray
+    onset: np.ndarray
+    end: np.ndarray
+
+    def copy(self) -> AlignmentState:
+        """An independent copy."""
+        return AlignmentState(self.a.copy(), self.b.copy(), self.onset.copy(), self.end.copy())
+
+    def profiles(self) -> tuple[tuple[BetaPhase, ...], float]:
+        """The profiles, expressed against ``t_ref`` = the mean end time, and ``t_ref``."""
+        t_ref = float(self.end.mean())
+        return (
+            tuple(
+                BetaPhase(a, b, on, en - t_ref, t_ref)
+                for a, b, on, en in zip(self.a, self.b, self.onset, self.end, strict=True)
+            ),
+            t_ref,
+        )
+
+
+@dataclass
+class Evaluation:
+    """What the objective knows of one state, per demonstration (rows can be mixed)."""
+
+    fit_cost: np.ndarray  # (n_demos,) mean squared fit residual
+    curves: np.ndarray  # (n_demos, n_grid, n_dims) demonstrations in the phase domain
+
+    def mean(self) -> np.ndarray:
+        """The mean in the phase domain (Eq. 6), shape (n_grid, n_dims)."""
+        return self.curves.mean(axis=0)
+
+    def cost(self, fit_weight: float, mean: np.ndarray | None = None) -> np.ndarray:
+        """Per-demonstration cost, shape (n_demos,), against ``mean`` (default: own mean)."""
+        ref = self.mean() if mean is None else mean
+        dist = ((self.curves - ref) ** 2).sum(axis=(1, 2)) / self.curves.shape[1]
+        return dist + fit_weight * self.fit_cost
+
+    def select(self, rows: np.ndarray, other: Evaluation) -> Evaluation:
+        """This evaluation with ``rows`` taken from ``other``."""
+        return Evaluation(
+            np.where(rows, other.fit_cost, self.fit_cost),
+            np.where(rows[:, None, None], other.curves, self.curves),
+        )
+
+
+@dataclass
+class Linearisation:
+    """Residuals and Jacobians at one state, split into distance and fit terms."""
+
+    evaluation: Evaluation
+    r_dist: np.ndarray  # (n_demos, n_grid * n_dims), against the state's own mean
+    J_dist: np.ndarray  # (n_demos, n_grid * n_dims, 2)
+    r_fit: np.ndarray  # (n_demos, n_max * n_dims)
+    J_fit: np.ndarray  # (n_demos, n_max * n_dims, 2)
+
+
+class AlignmentObjective:
+    """The alignment objective and its Jacobian, vectorised over demonstrations."""
+
+    def __init__(
+        self,
+        batch: PaddedDemonstrations,
+        basis: GaussianBasis,
+        variant: str,
+        fit_weight: float,
+        ridge: float,
+        n_grid: int,
+        ignore_offsets: bool = False,
+    ) -> None:
+        self.batch, self.basis, self.variant = batch, basis, variant
+        self.ignore_offsets = ignore_offsets
+        self.fit_weight, self.ridge = fit_weight, ridge
+        self.grid = np.linspace(0.0, 1.0, n_grid)
+        self.Phi_grid = basis.features(self.grid)
+        self._u_cache: dict[tuple[float, float], np.ndarray] = {}
+
+    def _grid_u(self, state: AlignmentState) -> np.ndarray:
+        """Normalised times of the phase grid, ``I^-1_{a,b}(grid)``, shape (n_demos, n_grid)."""
+        rows = []
+        for a, b in zip(state.a, state.b, strict=True):
+            key = (float(a), float(b))
+            if key not in self._u_cache:
+                self._u_cache[key] = special.betaincinv(a, b, self.grid)
+            rows.append(self._u_cache[key])
+        return np.array(rows)
+
+    def sample_phase(self, state: AlignmentState, grad: bool) -> tuple[np.ndarray, ...]:
+        """Phase of every sample, and its derivatives with respect to (onset, end)."""
+        D = (state.end - state.onset)[:, None]
+        s = (self.batch.t - state.onset[:, None]) / D
+        sc = np.clip(s, 0.0, 1.0)
+        a, b = state.a[:, None], state.b[:, None]
+        phase = special.betainc(a, b, sc)
+        if not grad:
+            return (phase,)
+        inside = (s > 0.0) & (s < 1.0) & self.batch.mask
+        se = np.clip(s, _EDGE, 1.0 - _EDGE)
+        pdf = np.exp((a - 1) * np.log(se) + (b - 1) * np.log1p(-se) - special.betaln(a, b))
+        pdf = pdf * inside
+        return phase, pdf * (s - 1.0) / D, -pdf * s / D
+
+    def fit(self, state: AlignmentState) -> WeightFit:
+        """Ridge weight fit of every demonstration under the state's profiles."""
+        (phase,) = self.sample_phase(state, grad=False)
+        return fit_weights(self.batch, phase, self.basis, self.ridge)
+
+    def _grid_times(self, state: AlignmentState, u: np.ndarray) -> np.ndarray:
+        return state.onset[:, None] + (state.end - state.onset)[:, None] * u
+
+    def _curves(self, state: AlignmentState, wf: WeightFit, u: np.ndarray) -> np.ndarray:
+        if self.variant == "mp":
+            curves = self.Phi_grid @ wf.W
+        else:
+            curves = self.batch.resample(self._grid_times(state, u))
+        return self._centred(curves)
+
+    def _centred(self, curves: np.ndarray) -> np.ndarray:
+        """Curves (n_demos, n_grid, n_dims) less their mean over phase, if offsets are ignored."""
+        if not self.ignore_offsets:
+            return curves
+        return curves - curves.mean(axis=1, keepdims=True)
+
+    def evaluate(self, state: AlignmentState) -> Evaluation:
+        """Fit residuals and phase-domain curves of a state."""
+        wf = self.fit(state)
+        return Evaluation(wf.cost, self._curves(state, wf, self._grid_u(state)))
+
+    def linearise(self, state: AlignmentState, distance: bool = True) -> Linearisation:
+        """Residuals and analytic Jacobians with respect to (onset, end) of each demonstration.
+
+        With ``distance=False`` only the fit term's are computed (the distance's are empty).
+        """
+        batch = self.batch
+        phase, dp_on, dp_end = self.sample_phase(state, grad=True)
+        n, n_max = phase.shape
+        Phi0, dPhi = self.basis.features_and_derivatives(phase.ravel(), max_derivative=1)
+        wf = fit_weights(batch, phase, self.basis, self.ridge, Phi0.reshape(n, n_max, -1))
+        dPhi = dPhi.reshape(n, n_max, -1)
+        inv_n = (1.0 / batch.counts)[:, None, None]
+        PhiT = np.swapaxes(wf.Phi, 1, 2)
+        scale_fit = np.sqrt(self.fit_weight / batch.counts)[:, None, None]
+        scale_dist = 1.0 / np.sqrt(len(self.grid))
+        fit_cols, dW_cols = [], []
+        for dp in (dp_on, dp_end):
+            dPhi_k = dPhi * dp[..., None]
+            dPhiW = dPhi_k @ wf.W
+            # Derivative of the ridge solution W = A^-1 Phi^T y / n.
+            rhs = (np.swapaxes(dPhi_k, 1, 2) @ wf.residual - PhiT @ dPhiW) * inv_n
+            dW = np.linalg.solve(wf.A, rhs)
+            dR = -(dPhiW + wf.Phi @ dW) * batch.mask[..., None]
+            fit_cols.append((dR * scale_fit).reshape(n, -1))
+            dW_cols.append(dW)
+        r_fit = (wf.residual * scale_fit).reshape(n, -1)
+        J_fit = np.stack(fit_cols, axis=2)
+        if not distance:
+            empty = np.zeros((n, 0))
+            return Linearisation(
+                Evaluation(wf.cost, empty[..., None]), empty, empty[..., None], r_fit, J_fit
+            )
+        u = self._grid_u(state)
+        curves = self._curves(state, wf, u)
+        if self.variant == "mp":
+            dist_cols = [self.Phi_grid @ dW for dW in dW_cols]
+        else:
+            # Eq. 7's derivative: the demonstration's velocity at the warped times.
+            vel = batch.resample(self._grid_times(state, u), derivative=True)
+            dist_cols = [vel * (1.0 - u)[..., None], vel * u[..., None]]
+        dist_cols = [self._centred(col).reshape(n, -1) for col in dist_cols]
+        evaluation = Evaluation(wf.cost, curves)
+        return Linearisation(
+            evaluation,
+            ((curves - evaluation.mean()) * scale_dist).reshape(n, -1),
+            np.stack(dist_cols, axis=2) * scale_dist,
+            r_fit,
+            J_fit,
+        )
+
+
+class WindowBounds:
+    """Box bounds on (onset, end) and a floor on the duration, per demonstration."""
+
+    def __init__(self, batch: PaddedDemonstrations, min_duration: float) -> None:
+        t0, t1 = batch.t_first, batch.t_last
+        rec = t1 - t0
+        self.floor = min_duration * rec
+        self.on_lo, self.on_hi = t0 - 0.5 * rec, t1 - self.floor
+        self.end_lo, self.end_hi = t0 + self.floor, t1 + 0.5 * rec
+
+    def project(self, state: AlignmentState, step: np.ndarray) -> AlignmentState:
+        """The state moved by ``step`` (n_demos, 2), projected onto the bounds."""
+        onset = np.clip(state.onset + step[:, 0], self.on_lo, self.on_hi)
+        end = np.clip(state.end + step[:, 1], self.end_lo, self.end_hi)
+        short = end - onset < self.floor
+        mid = 0.5 * (onset + end)
+        onset = np.where(short, mid - 0.5 * self.floor, onset)
+        end = np.where(short, mid + 0.5 * self.floor, end)
+        return AlignmentState(state.a.copy(), state.b.copy(), onset, end)
+
+
+def classic_state(batch: PaddedDemonstrations) -> AlignmentState:
+    """The classic normalisation: linear profiles over each whole recording."""
+    n = len(batch.counts)
+    return AlignmentState(np.ones(n), np.ones(n), batch.t_first.copy(), batch.t_last.copy())
+
+
+def detected_state(batch: PaddedDemonstrations, a: float, b: float, level: float) -> AlignmentState:
+    """Profiles placed where each recording's progress crosses ``level`` and ``1 - level``.
+
+    Progress is the path length travelled so far over the whole path length (dimensions scaled
+    by their range, speeds below twice the recording's tenth-percentile speed counted as rest, so
+    sensor noise during rest adds nothing). Under a profile of shape (a, b) it crosses those
+    levels near the normalised times ``I^-1_{a,b}(level)`` and ``I^-1_{a,b}(1 - level)``, which
+    fixes onset and duration. For rest-to-rest movements this starts the search near the
+    movement instead of at the recording's ends, where the flat tails of a sigmoid make a local
+    minimum.
+    """
+    span = batch.y.max(axis=1, keepdims=True) - batch.y.min(axis=1, keepdims=True)
+    step = np.linalg.norm(np.diff(batch.y / np.maximum(span, 1e-12), axis=1), axis=2)
+    step = np.where(batch.mask[:, 1:], step, np.nan)
+    floor = 2.0 * np.nanpercentile(step, 10, axis=1, keepdims=True)
+    step = np.nan_to_num(np.maximum(step - floor, 0.0))
+    path = np.concatenate([np.zeros((len(step), 1)), np.cumsum(step, axis=1)], axis=1)
+    progress = path / np.maximum(path[:, -1:], 1e-12)
+    rows = np.arange(len(batch.counts))
+    t_lo = batch.t[rows, np.argmax(progress >= level, axis=1)]
+    t_hi = batch.t[rows, np.argmax(progress >= 1.0 - level, axis=1)]
+    u_lo, u_hi = special.betaincinv(a, b, [level, 1.0 - level])
+    duration = np.maximum(t_hi - t_lo, 1e-6) / (u_hi - u_lo)
+    onset = t_lo - duration * u_lo
+    n = len(rows)
+    return AlignmentState(np.full(n, a), np.full(n, b), onset, onset + duration)

@@ -52,7 +52,10 @@ class ProMP:
         n_dims_: Number of dimensions.
         aligned_: Whether the profiles come from alignment (False for the classic ProMP).
         profiles_: One phase profile per demonstration.
-        alignment_: Per-demonstration (delta1, delta2), shape (n_demos, 2), in [s].
+        alignment_: Per-demonstration (delta1, delta2), shape (n_demos, 2), in [s]. The paper
+            fixes the average profile at delta1 = delta2 = 0; here delta2 has mean zero
+            (``t_ref_`` is the mean end time) while delta1 keeps each onset's delay from the
+            start of its recording, so that p(phase | t) runs on the recording's clock.
         t_ref_: Reference duration, in [s].
         shape_: Profile shape (a, b) of the set.
         reference_timing_: The average profile, used when times are given instead of phases.
@@ -146,7 +149,9 @@ class ProMP:
         cov_w, shrinkage = shrunk_covariance(weights)
         n_dims = records[0].n_dims
         resid = wf.residual.reshape(-1, n_dims)[batch.mask.ravel()]
-        noise = np.maximum(np.mean(resid**2, axis=0), 1e-12 * (1.0 + np.var(resid, axis=0)))
+        # A floor keeps cov_y positive definite on noiseless data: 1e-12 of the data's variance.
+        scale = np.var(np.concatenate(y_list), axis=0) + 1e-300
+        noise = np.maximum(np.mean(resid**2, axis=0), 1e-12 * scale)
 
         self.n_dims_ = n_dims
         self.aligned_ = align

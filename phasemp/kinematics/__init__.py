@@ -2,10 +2,13 @@
 
 from phasemp.kinematics.robot import DEFAULT_ACCELERATION_LIMIT, RobotModel
 from phasemp.kinematics.symbolic import fk_function, fk_jacobian_function
+from phasemp.kinematics.task_space import TaskSpaceReport, condition_on_cartesian
 
 __all__ = [
     "DEFAULT_ACCELERATION_LIMIT",
     "RobotModel",
+    "TaskSpaceReport",
+    "condition_on_cartesian",
     "fk_function",
     "fk_jacobian_function",
 ]

@@ -1,5 +1,6 @@
 """Concrete robots: the registry of named robots and the planar arms."""
 
+from phasemp.robots.demonstrations import HOOK_LOOP_PHASE, HOOK_LOOP_POSITION, hook_handover
 from phasemp.robots.registry import (
     PLANAR_BASE_POSITION,
     build_planar_arm,
@@ -7,4 +8,12 @@ from phasemp.robots.registry import (
     robot_names,
 )
 
-__all__ = ["PLANAR_BASE_POSITION", "build_planar_arm", "load_robot", "robot_names"]
+__all__ = [
+    "HOOK_LOOP_PHASE",
+    "HOOK_LOOP_POSITION",
+    "PLANAR_BASE_POSITION",
+    "build_planar_arm",
+    "hook_handover",
+    "load_robot",
+    "robot_names",
+]

@@ -1,0 +1,162 @@
+"""Synthetic robot demonstrations: the 7-DoF hook-and-hand-over task of the paper (Section 4).
+
+The Panda holds a hook at its tool centre point. Every demonstration starts at rest in the
+robot's reference configuration, approaches the object from behind, passes the hook through the
+object's loop (one fixed position, the same for every demonstration, at phase
+:data:`HOOK_LOOP_PHASE`), lifts the object and brings it to a hand-over pose that varies from
+demonstration to demonstration.
+
+The task path is a clamped cubic spline through the waypoints in the path parameter ``s`` (the
+phase), in position and in rotation vector; it is mapped to joint space by damped least-squares
+inverse kinematics on a fine grid of ``s``, warm-started point to point (the minimum-velocity
+resolution of the redundancy), and interpolated. Each demonstration then runs along its path with
+its own sigmoidal timing: ``phase(t) = I_{a,b}((t - rest) / D)`` (a regularised incomplete beta
+function of random shape near a = b = 2, random onset ``rest`` and duration ``D``) with a rest at
+both ends, sampled at 100 Hz for 2-4 s. Timing varies much more than space, as in hand-guided
+recordings of one task.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+from scipy import interpolate, special, stats
+
+from phasemp.datasets.demonstration import Demonstration
+from phasemp.errors import InvalidParameterError, SolverError
+from phasemp.kinematics.robot import RobotModel
+
+__all__ = ["HOOK_LOOP_PHASE", "HOOK_LOOP_POSITION", "hook_handover"]
+
+#: Position of the object's loop the hook passes through, (x, y, z) in [m], world frame.
+HOOK_LOOP_POSITION = (0.5, 0.12, 0.25)
+#: Phase at which the hook is in the loop, in [0, 1].
+HOOK_LOOP_PHASE = 0.5
+
+_RATE = 100.0  # sampling rate [Hz]
+_KNOTS = np.array([0.0, 0.3, HOOK_LOOP_PHASE, 0.68, 1.0])  # phases of the waypoints
+_N_GRID = 401  # path-parameter grid of the inverse kinematics
+_LIMIT_MARGIN = 0.05  # kept from the joint position limits [rad]
+_LIMIT_USE = 0.95  # largest fraction of the velocity and acceleration limits used
+_DURATION_SPREAD = 0.8  # range of the movement durations above the shortest [s]
+_MAX_LENGTH = 4.0  # longest recording [s]
+
+
+def hook_handover(
+    seed: int = 0, n_demos: int = 11, robot: RobotModel | None = None
+) -> list[Demonstration]:
+    """Joint trajectories of the hook-and-hand-over task on the Panda.
+
+    Args:
+        seed: Seed of the random variations (hand-over poses, small path variations, timing);
+            the same seed gives the same demonstrations.
+        n_demos: Number of demonstrations (>= 1).
+        robot: The Panda as :func:`~phasemp.robots.load_robot` gives it (7 arm joints, frame
+            ``panda_hand_tcp``); loaded when ``None``.
+
+    Returns:
+        ``n_demos`` demonstrations labelled ``"hook_handover"``: t of shape (n_steps,) in [s]
+        at 100 Hz from 0, 2-4 s long; y of shape (n_steps, 7), joint angles in [rad] within the
+        joint limits; ``phase`` the phase that generated each sample, shape (n_steps,).
+
+    Raises:
+        InvalidParameterError: ``n_demos < 1``, or a robot that is not a 7-joint arm.
+        SolverError: The inverse kinematics failed (not expected for the Panda).
+    """
+    if int(n_demos) != n_demos or n_demos < 1:
+        raise InvalidParameterError(f"expected n_demos >= 1, got {n_demos!r}")
+    if robot is None:
+        from phasemp.robots.registry import load_robot
+
+        robot = load_robot("panda")
+    if robot.n_q != 7:
+        raise InvalidParameterError(f"expected the 7-joint Panda, got {robot!r}")
+    rng = np.random.default_rng(seed)
+    demos = []
+    for _ in range(int(n_demos)):
+        path = _joint_path(robot, *_waypoints(robot, rng))
+        t, phase = _timing(robot, path, rng)
+        demos.append(Demonstration(t, path(phase), label="hook_handover", phase=phase))
+    return demos
+
+
+def _waypoints(robot: RobotModel, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """Positions (5, 3) [m] and rotation vectors (5, 3) [rad] of the waypoints, world frame.
+
+    Rotation vectors are ``log3(R_k R_start^T)``: rotations applied to the start orientation.
+    """
+    start = robot.forward_kinematics(robot.q_reference)[:3, 3]
+    loop = np.asarray(HOOK_LOOP_POSITION)
+    approach = loop + [-0.1, 0.0, 0.06] + rng.normal(0.0, 0.008, 3)
+    lift = loop + [0.04, 0.0, 0.18] + rng.normal(0.0, 0.008, 3)
+    handover = np.array([0.45, -0.2, 0.45]) + rng.normal(0.0, [0.035, 0.035, 0.025])
+    positions = np.array([start, approach, loop, lift, handover])
+    tilt = np.array([0.0, -0.2, 0.0])  # hook tilted towards the loop [rad]
+    yaw = rng.normal(0.0, 0.08)  # hand-over orientation about the world z axis [rad]
+    rotations = np.array([np.zeros(3), tilt, tilt, tilt, [0.3, 0.0, yaw]])
+    return positions, rotations
+
+
+def _joint_path(
+    robot: RobotModel, positions: np.ndarray, rotations: np.ndarray
+) -> interpolate.CubicSpline:
+    """q(s) through the task path by warm-started damped least squares, (n,) -> (n, 7) [rad]."""
+    s = np.linspace(0.0, 1.0, _N_GRID)
+    pos = interpolate.CubicSpline(_KNOTS, positions, bc_type="clamped")(s)
+    rot = interpolate.CubicSpline(_KNOTS, rotations, bc_type="clamped")(s)
+    R_start = robot.forward_kinematics(robot.q_reference)[:3, :3]
+    lower = robot.lower_position_limits + _LIMIT_MARGIN
+    upper = robot.upper_position_limits - _LIMIT_MARGIN
+    q = np.array(robot.q_reference, dtype=float)
+    out = np.empty((_N_GRID, robot.n_q))
+    for k in range(_N_GRID):
+        q = _ik(robot, q, pos[k], pin.exp3(rot[k]) @ R_start, lower, upper)
+        out[k] = q
+    return interpolate.CubicSpline(s, out, bc_type="clamped")
+
+
+def _ik(
+    robot: RobotModel,
+    q: np.ndarray,
+    position: np.ndarray,
+    rotation: np.ndarray,
+    lower: np.ndarray,
+    upper: np.ndarray,
+) -> np.ndarray:
+    """Damped least-squares IK of the end effector from ``q`` [rad] to a pose ([m], world)."""
+    for _ in range(100):
+        T, J = robot.frame_pose_and_jacobian(q)
+        e = np.r_[position - T[:3, 3], pin.log3(rotation @ T[:3, :3].T)]
+        if np.linalg.norm(e[:3]) < 1e-8 and np.linalg.norm(e[3:]) < 1e-7:
+            return q
+        dq = J.T @ np.linalg.solve(J @ J.T + 1e-6 * np.eye(6), e)
+        q = np.clip(q + dq, lower, upper)
+    raise SolverError(f"inverse kinematics did not converge: pose error {np.linalg.norm(e):.3g}")
+
+
+def _timing(
+    robot: RobotModel, path: interpolate.CubicSpline, rng: np.random.Generator
+) -> tuple[np.ndarray, np.ndarray]:
+    """Sample times (n_steps,) [s] and their phases (n_steps,) of one demonstration.
+
+    The movement's duration is drawn above the shortest one that keeps the joint velocities and
+    accelerations within :data:`_LIMIT_USE` of the robot's limits.
+    """
+    a, b = rng.uniform(1.8, 2.4, 2)  # profile shape near the model's a = b = 2
+    rest_start, rest_end = rng.uniform(0.1, 0.35, 2)  # rests before and after [s]
+    u = np.linspace(0.0, 1.0, 2001)  # normalised time of the movement
+    s = special.betainc(a, b, u)
+    ds = stats.beta.pdf(u, a, b)  # ds/du
+    dds = np.gradient(ds, u)  # d2s/du2
+    v1 = np.abs(path(s, 1) * ds[:, None]).max(axis=0)  # peak speeds for a 1 s movement [rad/s]
+    a1 = np.abs(path(s, 2) * ds[:, None] ** 2 + path(s, 1) * dds[:, None]).max(axis=0)
+    shortest = max(
+        float(np.max(v1 / (_LIMIT_USE * robot.velocity_limits))),
+        float(np.sqrt(np.max(a1 / (_LIMIT_USE * robot.acceleration_limits)))),
+    )
+    longest = max(shortest, min(shortest + _DURATION_SPREAD, _MAX_LENGTH - rest_start - rest_end))
+    duration = rng.uniform(shortest, longest)  # movement [s]
+    n_steps = int(round((rest_start + duration + rest_end) * _RATE)) + 1
+    t = np.arange(n_steps) / _RATE
+    phase = special.betainc(a, b, np.clip((t - rest_start) / duration, 0.0, 1.0))
+    return t, np.asarray(phase)

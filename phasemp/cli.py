@@ -108,7 +108,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.command == "reproduce":
         return reproduce(args.out, args.only)
     try:
-        handler: Callable[[argparse.Namespace], int] = args.handler
+        handler: Callable[[argparse.Namespace], int] = args.func
         return handler(args)
     except PhasempError as err:
         print(f"error: {err}", file=sys.stderr)

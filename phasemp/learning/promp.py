@@ -316,6 +316,8 @@ class ProMP:
     def sample_weights(self, n_samples: int, rng: RNG = None) -> np.ndarray:
         """Weights drawn from ``N(mean_w, cov_w)``, shape (n_samples, n_weights)."""
         self._check_fitted()
+        if int(n_samples) != n_samples or n_samples < 0:
+            raise InvalidParameterError(f"expected n_samples >= 0, got {n_samples!r}")
         gen = np.random.default_rng(rng)
         z = gen.standard_normal((int(n_samples), self.n_weights))
         return self.mean_w_ + z @ self._weight_factor().T
@@ -353,7 +355,8 @@ class ProMP:
             Trajectories, shape (n_samples, n, n_dims).
         """
         gen = np.random.default_rng(rng)
-        w = self.sample_weights(n_samples, gen).reshape(int(n_samples), self.n_dims_, -1)
+        w = self.sample_weights(n_samples, gen)
+        w = w.reshape(int(n_samples), self.n_dims_, self.basis.n_basis)
         if sample_timing:
             if t is None:
                 raise InvalidParameterError("sample_timing needs times t, not phases")

@@ -1,6 +1,11 @@
-"""Concrete robots: the registry of named robots and the planar arms."""
+"""Concrete robots: the registry, the planar arms, demonstration sets; previews on request."""
 
-from phasemp.robots.demonstrations import HOOK_LOOP_PHASE, HOOK_LOOP_POSITION, hook_handover
+from phasemp.robots.demonstrations import (
+    HOOK_LOOP_PHASE,
+    HOOK_LOOP_POSITION,
+    hook_handover,
+    synthetic_demonstrations,
+)
 from phasemp.robots.registry import (
     PLANAR_BASE_POSITION,
     build_planar_arm,
@@ -16,4 +21,5 @@ __all__ = [
     "hook_handover",
     "load_robot",
     "robot_names",
+    "synthetic_demonstrations",
 ]

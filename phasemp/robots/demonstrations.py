@@ -20,13 +20,14 @@ from __future__ import annotations
 
 import numpy as np
 import pinocchio as pin
+from numpy.typing import ArrayLike
 from scipy import interpolate, special, stats
 
 from phasemp.datasets.demonstration import Demonstration
 from phasemp.errors import InvalidParameterError, SolverError
 from phasemp.kinematics.robot import RobotModel
 
-__all__ = ["HOOK_LOOP_PHASE", "HOOK_LOOP_POSITION", "hook_handover"]
+__all__ = ["HOOK_LOOP_PHASE", "HOOK_LOOP_POSITION", "hook_handover", "synthetic_demonstrations"]
 
 #: Position of the object's loop the hook passes through, (x, y, z) in [m], world frame.
 HOOK_LOOP_POSITION = (0.5, 0.12, 0.25)
@@ -160,3 +161,51 @@ def _timing(
     t = np.arange(n_steps) / _RATE
     phase = special.betainc(a, b, np.clip((t - rest_start) / duration, 0.0, 1.0))
     return t, np.asarray(phase)
+
+
+_SWEEP_RATE = 50.0  # [Hz]
+
+
+def synthetic_demonstrations(
+    robot: RobotModel, seed: int = 0, n_demos: int = 8, q_center: ArrayLike | None = None
+) -> list[Demonstration]:
+    """A small joint-space demonstration set of any robot: a sweep through a configuration.
+
+    Each demonstration rests, then moves every joint from about ``q_center - 0.3 u`` to
+    ``q_center + 0.3 u`` (``u`` a fixed random direction of unit largest entry) along a bowed
+    path, with its own amplitude, bow, onset and duration (smoothstep timing), clipped 0.05 rad
+    inside the joint limits.
+
+    Args:
+        robot: The robot.
+        seed: Seed of the variations.
+        n_demos: Number of demonstrations (>= 2).
+        q_center: Middle of the sweep, shape (n_q,), in [rad]; defaults to ``q_reference``
+            (better away from singular configurations).
+
+    Returns:
+        Demonstrations: t of shape (n_steps,) in [s] at 50 Hz, 1.4-2.6 s long; y of shape
+        (n_steps, n_q), joint angles in [rad].
+    """
+    if n_demos < 2:
+        raise InvalidParameterError(f"expected n_demos >= 2, got {n_demos}")
+    center = robot.q_reference if q_center is None else np.asarray(q_center, dtype=float)
+    if center.shape != (robot.n_q,):
+        raise InvalidParameterError(
+            f"expected q_center of shape (n_q,) = ({robot.n_q},), got shape {center.shape}"
+        )
+    rng = np.random.default_rng(seed)
+    u, v = rng.uniform(-1.0, 1.0, (2, robot.n_q))
+    u, v = u / np.abs(u).max(), v / np.abs(v).max()
+    low, high = robot.lower_position_limits + 0.05, robot.upper_position_limits - 0.05
+    demos = []
+    for _ in range(n_demos):
+        onset, duration = rng.uniform(0.1, 0.3), rng.uniform(1.2, 2.0)
+        t = np.arange(0.0, onset + duration + 0.3, 1.0 / _SWEEP_RATE)
+        s = np.clip((t - onset) / duration, 0.0, 1.0)
+        s = 3.0 * s**2 - 2.0 * s**3
+        amplitude, bow = rng.uniform(0.25, 0.35), rng.uniform(0.1, 0.2)
+        y = center + np.outer(amplitude * (2.0 * s - 1.0), u)
+        y = y + np.outer(bow * np.sin(np.pi * s), v)
+        demos.append(Demonstration(t, np.clip(y, low, high), label="sweep"))
+    return demos

@@ -37,6 +37,7 @@ def test_fitted_attributes_have_the_documented_shapes(model):
     assert model.cov(phase).shape == (7, 2, 2)
     assert model.design_matrix(phase).shape == (7, 2, n_w)
     assert model.sample(5, phase, rng=0).shape == (5, 7, 2)
+    assert model.sample(0, phase, rng=0).shape == (0, 7, 2)
 
 
 def test_cov_w_is_positive_definite_with_fewer_demonstrations_than_weights():

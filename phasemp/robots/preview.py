@@ -1,0 +1,357 @@
+"""meshcat previews of robot motions: the robot's meshes, animations, via-points and traces.
+
+A :class:`Preview` records a meshcat scene in this process and writes it as one self-contained
+HTML page (viewer script and meshes inlined: no server, browser or network needed); given a
+running :class:`~phasemp.robots.preview_server.PreviewServer` it also shows the scene live.
+:func:`preview` does the usual in one call::
+
+    preview(robot, promp=model, n_samples=10, via_points=[vp], html="results/preview.html")
+
+Scene paths (under ``/meshcat``): ``robot/visuals/<geometry>`` the robot's meshes,
+``traces/<name>`` end-effector paths, ``via_points/<k>/target`` and ``.../reached`` markers.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import pinocchio as pin
+from numpy.typing import ArrayLike
+
+from phasemp.errors import InvalidParameterError, InvalidViaPointError
+from phasemp.generation.via_points import CartesianViaPoint
+from phasemp.kinematics.robot import RobotModel
+from phasemp.robots.preview_server import SceneRecorder
+
+if TYPE_CHECKING:
+    from phasemp.learning.promp import ProMP
+    from phasemp.robots.preview_server import PreviewServer
+
+__all__ = ["FPS", "Preview", "preview"]
+
+FPS = 30.0
+"""Nominal frame rate of the animations; their key frames sit at the trajectory's time stamps."""
+
+_MEAN, _SAMPLE, _TARGET, _REACHED = 0x1F77B4, 0xFF7F0E, 0xD62728, 0x2CA02C  # colours, 0xRRGGBB
+
+
+class Preview:
+    """A meshcat scene of one robot, recorded for static HTML export and optionally served live.
+
+    Args:
+        robot: The robot; its ``visual_model`` gives the meshes.
+        server: A running preview server to mirror the scene to (``None``: static export only).
+        show_robot: Draw the robot's meshes (``False`` keeps only traces and markers).
+    """
+
+    def __init__(
+        self, robot: RobotModel, *, server: PreviewServer | None = None, show_robot: bool = True
+    ) -> None:
+        import meshcat
+        from pinocchio.visualize import MeshcatVisualizer
+
+        self.robot, self._server = robot, server
+        self._recorder = SceneRecorder(server)
+        self._vis = meshcat.Visualizer(window=self._recorder)
+        self._viz: Any = None
+        self._q_at: Callable[[float], np.ndarray] | None = None  # configuration at a phase
+        if show_robot and robot.visual_model is not None:
+            self._viz = MeshcatVisualizer(robot.model, None, robot.visual_model)
+            self._viz.initViewer(viewer=self._vis)
+            self._viz.loadViewerModel(rootNodeName="robot")
+            self._viz.display(robot.q_reference)
+        self._aim_camera(robot.q_reference[None], np.empty((0, 3)))
+
+    @property
+    def url(self) -> str | None:
+        """Address of the live viewer on 127.0.0.1 (``None`` without a server)."""
+        return None if self._server is None else self._server.url
+
+    def animate(self, q: ArrayLike, t: ArrayLike, *, name: str = "motion") -> Preview:
+        """Animate the robot along a joint trajectory; draw its end-effector path, thick.
+
+        Replaces the animation shown before (a meshcat scene holds one).
+
+        Args:
+            q: Configurations, shape (n_steps, n_q), in [rad].
+            t: Time stamps, shape (n_steps,), in [s], strictly increasing: the key frames' times
+                (the robot holds its first pose until ``t[0]``; negative times are shifted).
+            name: Name of the trace, ``traces/<name>``.
+
+        Returns:
+            self.
+        """
+        q, t = _checked_trajectory(q, t, self.robot.n_q)
+        phase = (t - t[0]) / (t[-1] - t[0]) if len(t) > 1 else np.zeros(1)
+        self._q_at = lambda p: np.array([np.interp(p, phase, q_j) for q_j in q.T])
+        trace = self.robot.frame_position(q)
+        size = self._aim_camera(q[:1], trace)
+        self.add_trace(trace, name=name, linewidth=4.0, radius=0.006 * size)
+        if self._viz is not None:
+            self._viz.display(q[0])
+            self._vis.set_animation(self._robot_animation(q, t - min(t[0], 0.0)), play=True)
+        return self
+
+    def show_promp(
+        self,
+        promp: ProMP,
+        *,
+        t: ArrayLike | None = None,
+        n_samples: int = 0,
+        rng: np.random.Generator | int | None = None,
+    ) -> Preview:
+        """Animate a joint-space ProMP's mean (thick path) and trace sampled trajectories (thin).
+
+        Args:
+            promp: A fitted ProMP over the robot's joints (``n_dims_ == robot.n_q``, in [rad]).
+            t: Times, shape (n_steps,), in [s], read through the reference timing; defaults to
+                100 steps over ``[0, promp.reference_timing_.t_end]``.
+            n_samples: Number of sampled trajectories whose end-effector paths are drawn.
+            rng: Random generator or seed of the samples.
+
+        Returns:
+            self.
+        """
+        n_dims = getattr(promp, "n_dims_", "not fitted")
+        if n_dims != self.robot.n_q:
+            raise InvalidParameterError(
+                f"expected a fitted joint-space ProMP with n_dims = robot.n_q = {self.robot.n_q}"
+                f" ({self.robot.name}), got n_dims = {n_dims}"
+            )
+        if int(n_samples) != n_samples or n_samples < 0:
+            raise InvalidParameterError(f"expected an integer n_samples >= 0, got {n_samples!r}")
+        end = promp.reference_timing_.t_end
+        times = np.linspace(0.0, end, 100) if t is None else np.asarray(t, dtype=float)
+        self.animate(promp.mean(t=times), times, name="mean")
+        self._q_at = lambda p: promp.mean(phase=[p])[0]
+        samples = promp.sample(int(n_samples), t=times, rng=rng) if n_samples else ()
+        for k, q_k in enumerate(samples):
+            trace = self.robot.frame_position(q_k)
+            self.add_trace(trace, name=f"sample{k}", color=_SAMPLE, opacity=0.6)
+        return self
+
+    def add_trace(
+        self,
+        positions: ArrayLike,
+        *,
+        name: str,
+        color: int = _MEAN,
+        linewidth: float = 1.0,
+        opacity: float = 1.0,
+        radius: float | None = None,
+    ) -> Preview:
+        """Draw a path (``traces/<name>``, replacing one of that name) as a line, or a tube.
+
+        Args:
+            positions: Points, shape (n_points, 3), in [m], world frame.
+            name: Name of the trace.
+            color: Colour, 0xRRGGBB.
+            linewidth: Line width in [px] (WebGL draws 1 px on most platforms, whatever it is).
+            opacity: Opacity in [0, 1].
+            radius: With a radius in [m], also a tube around the line: thick in every browser.
+
+        Returns:
+            self.
+        """
+        import meshcat.geometry as g
+
+        points = np.asarray(positions, dtype=float)
+        if points.ndim != 2 or points.shape[1] != 3 or not np.all(np.isfinite(points)):
+            raise InvalidParameterError(
+                f"expected finite positions of shape (n_points, 3), got shape {points.shape}"
+            )
+        node = self._vis["traces"][name]
+        node.delete()
+        line = g.LineBasicMaterial(color=color, linewidth=linewidth, opacity=opacity)
+        node["line"].set_object(g.Line(g.PointsGeometry(points.T.astype(np.float32)), line))
+        if radius is not None and len(points) > 1:
+            surface = g.MeshBasicMaterial(color=color, opacity=opacity)  # no normals: unlit
+            node["tube"].set_object(g.TriangularMeshGeometry(*_tube(points, radius)), surface)
+        return self
+
+    def add_via_points(
+        self, via_points: CartesianViaPoint | Sequence[CartesianViaPoint]
+    ) -> Preview:
+        """Mark Cartesian via-points: a red sphere at a target position, a triad at a pose.
+
+        After :meth:`animate` or :meth:`show_promp` a small green sphere also marks where the
+        via-point's frame is at its phase (a rotation-only target is drawn there).
+
+        Args:
+            via_points: One via-point or several (positions in [m], world frame).
+
+        Returns:
+            self.
+
+        Raises:
+            InvalidViaPointError: Not a :class:`CartesianViaPoint`, or a rotation-only target
+                and no motion shown to place it on.
+        """
+        import meshcat.geometry as g
+
+        items = [via_points] if isinstance(via_points, CartesianViaPoint) else list(via_points)
+        for k, vp in enumerate(items):
+            if not isinstance(vp, CartesianViaPoint):
+                raise InvalidViaPointError(f"expected CartesianViaPoint, got {type(vp).__name__}")
+            node = self._vis["via_points"][str(k)]
+            reached = None if self._q_at is None else self._q_at(vp.phase)
+            if reached is not None:
+                reached = self.robot.frame_position(reached, vp.frame)
+                node["reached"].set_object(g.Sphere(0.01), g.MeshLambertMaterial(color=_REACHED))
+                node["reached"].set_transform(_pose(reached))
+            origin = vp.position if vp.position is not None else reached
+            if origin is None:
+                raise InvalidViaPointError(
+                    f"via-point {k} has only a rotation: show a motion first"
+                )
+            if vp.position is not None:
+                material = g.MeshLambertMaterial(color=_TARGET, opacity=0.6)
+                node["target"]["sphere"].set_object(g.Sphere(0.025), material)
+            if vp.rotation is not None:
+                node["target"]["axes"].set_object(g.triad(0.1))
+            node["target"].set_transform(_pose(origin, vp.rotation))
+        return self
+
+    def html(self) -> str:
+        """The scene as one self-contained HTML page (viewer script and meshes inlined)."""
+        return self._recorder.html(title=f"phasemp preview: {self.robot.name}")
+
+    def save_html(self, path: str | Path) -> Path:
+        """Write :meth:`html` to ``path`` (parent folders are created); returns the path."""
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(self.html(), encoding="utf-8")
+        return path
+
+    def _aim_camera(self, q: np.ndarray, points: np.ndarray) -> float:
+        """Frame the robot's frames at ``q`` (n, n_q) and ``points`` (m, 3) from the front right.
+
+        Returns the diagonal of their bounding box, in [m].
+
+        meshcat 0.3.2's camera always looks at the world origin: the scene (with its grid and
+        axes) is shifted instead, so that the centre of the points lands there.
+        """
+        frames = [self.robot.frame_position(q, f) for f in self.robot.frame_names]
+        points = np.vstack([points, *frames])
+        low, high = points.min(axis=0), points.max(axis=0)
+        for root in ("/meshcat", "/Grid", "/Axes"):
+            self._vis[root].set_transform(_pose(-0.5 * (low + high)))
+        size = float(np.linalg.norm(high - low))
+        direction = np.array([1.0, 0.6, -0.7])  # in the camera's y-up frame: world (1, 0.7, 0.6)
+        position = max(0.5, 1.1 * size) * direction / np.linalg.norm(direction)  # fov 75 deg
+        self._vis["/Cameras/default/rotated/<object>"].set_property("position", position.tolist())
+        return size
+
+    def _robot_animation(self, q: np.ndarray, t: np.ndarray) -> Any:
+        """A meshcat Animation of every visual geometry's placement, key frames at ``t`` [s]."""
+        import meshcat.animation
+
+        viz, model = self._viz, self.robot.model
+        data, geometry_data = model.createData(), pin.GeometryData(viz.visual_model)
+        objects = viz.visual_model.geometryObjects
+        nodes = [viz.getViewerNodeName(obj, pin.GeometryType.VISUAL) for obj in objects]
+        scales = [np.diag(np.r_[obj.meshScale, 1.0]) for obj in objects]
+        animation = meshcat.animation.Animation(default_framerate=FPS)
+        for q_k, t_k in zip(q, t, strict=True):
+            pin.forwardKinematics(model, data, q_k)
+            pin.updateGeometryPlacements(model, data, viz.visual_model, geometry_data)
+            frame = animation.at_frame(self._vis, float(t_k) * FPS)  # the viewer divides by FPS
+            for i, (node, scale) in enumerate(zip(nodes, scales, strict=True)):
+                frame[node].set_transform(geometry_data.oMg[i].homogeneous @ scale)
+        return animation
+
+
+def preview(
+    robot: RobotModel,
+    trajectory: ArrayLike | None = None,
+    *,
+    t: ArrayLike | None = None,
+    promp: ProMP | None = None,
+    n_samples: int = 0,
+    via_points: Sequence[CartesianViaPoint] = (),
+    rng: np.random.Generator | int | None = None,
+    html: str | Path | None = None,
+    server: PreviewServer | None = None,
+    show_robot: bool = True,
+) -> Preview:
+    """Preview a joint trajectory or a ProMP on a robot; optionally write the HTML page.
+
+    Args:
+        robot: The robot.
+        trajectory: Configurations, shape (n_steps, n_q), in [rad], with ``t``; or give
+            ``promp``; with neither the robot stands at its reference configuration.
+        t: Time stamps of ``trajectory``, shape (n_steps,), in [s]; with ``promp``, optional
+            times read through its reference timing.
+        promp: A fitted joint-space ProMP: its mean is animated, ``n_samples`` samples traced.
+        n_samples: Number of sampled end-effector traces (with ``promp``).
+        via_points: Cartesian via-points to mark (positions in [m], world frame).
+        rng: Random generator or seed of the samples.
+        html: Where to write the self-contained HTML page (``None``: nowhere).
+        server: A running :class:`~phasemp.robots.preview_server.PreviewServer` to show the
+            scene live at ``server.url``: the caller's ``with`` block owns the process.
+        show_robot: Draw the robot's meshes.
+
+    Returns:
+        The preview.
+    """
+    if trajectory is not None and promp is not None:
+        raise InvalidParameterError("expected a trajectory or a promp, got both")
+    if trajectory is not None and t is None:
+        raise InvalidParameterError("expected time stamps t of shape (n_steps,) with trajectory")
+    out = Preview(robot, server=server, show_robot=show_robot)
+    if trajectory is not None:
+        out.animate(trajectory, np.asarray(t, dtype=float))
+    elif promp is not None:
+        out.show_promp(promp, t=t, n_samples=n_samples, rng=rng)
+    if len(via_points):
+        out.add_via_points(via_points)
+    if html is not None:
+        out.save_html(html)
+    return out
+
+
+def _pose(position: ArrayLike, rotation: ArrayLike | None = None) -> np.ndarray:
+    """Homogeneous transform, shape (4, 4), from a position [m] and an optional rotation."""
+    pose = np.eye(4)
+    pose[:3, 3] = position
+    if rotation is not None:
+        pose[:3, :3] = rotation
+    return pose
+
+
+def _tube(points: np.ndarray, radius: float, sides: int = 8) -> tuple[np.ndarray, np.ndarray]:
+    """Vertices (n_points * sides, 3) [m] and triangles (2 (n_points - 1) sides, 3) of a tube."""
+    tangent = np.gradient(points, axis=0)
+    tangent /= np.maximum(np.linalg.norm(tangent, axis=1, keepdims=True), 1e-12)
+    helper = np.where(np.abs(tangent[:, 2:]) < 0.9, [[0.0, 0.0, 1.0]], [[1.0, 0.0, 0.0]])
+    normal = np.cross(tangent, helper)
+    normal /= np.maximum(np.linalg.norm(normal, axis=1, keepdims=True), 1e-12)
+    binormal = np.cross(tangent, normal)
+    angle = 2.0 * np.pi * np.arange(sides) / sides
+    ring = np.cos(angle)[:, None] * normal[:, None] + np.sin(angle)[:, None] * binormal[:, None]
+    vertices = (points[:, None] + radius * ring).reshape(-1, 3)
+    i, k = np.meshgrid(np.arange(len(points) - 1) * sides, np.arange(sides), indexing="ij")
+    a, b = i + k, i + (k + 1) % sides
+    faces = np.stack([a, b, b + sides, a, b + sides, a + sides], axis=-1).reshape(-1, 3)
+    return vertices.astype(np.float32), faces.astype(np.uint32)
+
+
+def _checked_trajectory(q: ArrayLike, t: ArrayLike, n_q: int) -> tuple[np.ndarray, np.ndarray]:
+    qs, ts = np.asarray(q, dtype=float), np.asarray(t, dtype=float)
+    if qs.ndim != 2 or qs.shape[1] != n_q or len(qs) == 0 or not np.all(np.isfinite(qs)):
+        raise InvalidParameterError(
+            f"expected finite q of shape (n_steps, n_q) = (n_steps, {n_q}), got shape {qs.shape}"
+        )
+    if ts.shape != (len(qs),) or not np.all(np.isfinite(ts)):
+        raise InvalidParameterError(
+            f"expected finite t of shape (n_steps,) = ({len(qs)},), got shape {ts.shape}"
+        )
+    if np.any(np.diff(ts) <= 0.0):
+        index = int(np.argmax(np.diff(ts) <= 0.0)) + 1
+        raise InvalidParameterError(
+            f"expected t strictly increasing, got a decrease at index {index}"
+        )
+    return qs, ts

@@ -46,6 +46,9 @@ class ProMP:
             :func:`~phasemp.learning.alignment.align_demonstrations`).
         max_iter: Most alignment iterations per shape.
         min_phase_std: Floor on the deviation of p(phase | t), in units of phase.
+        shrinkage: Shrinkage of ``cov_w`` towards a scaled identity: "auto" (Ledoit-Wolf when
+            there are no more demonstrations than weights, none otherwise), "ledoit-wolf", or
+            an intensity in [0, 1].
         progress: Show a tqdm progress bar while aligning.
 
     Attributes (after :meth:`fit`):
@@ -62,7 +65,8 @@ class ProMP:
         weights_: Per-demonstration weights, shape (n_demos, n_weights).
         residuals_: Mean squared fit residual per demonstration, shape (n_demos,).
         mean_w_: Mean of the weights, shape (n_weights,).
-        cov_w_: Covariance of the weights (shrunk: positive definite), (n_weights, n_weights).
+        cov_w_: Covariance of the weights, shape (n_weights, n_weights), positive definite (shrunk
+            when there are no more demonstrations than weights).
         shrinkage_: Shrinkage intensity used for ``cov_w_``, in [0, 1].
         cov_y_: Observation noise covariance, shape (n_dims, n_dims).
         phase_distribution_: p(phase | t).
@@ -82,6 +86,7 @@ class ProMP:
         ignore_offsets: bool = True,
         max_iter: int = 200,
         min_phase_std: float = 0.02,
+        shrinkage: str | float = "auto",
         progress: bool = False,
     ) -> None:
         self.basis = GaussianBasis(n_basis, width)
@@ -95,6 +100,7 @@ class ProMP:
         self.ignore_offsets = bool(ignore_offsets)
         self.max_iter = int(max_iter)
         self.min_phase_std = float(min_phase_std)
+        self.shrinkage = shrinkage
         self.progress = progress
         self._factor: np.ndarray | None = None
 
@@ -146,7 +152,7 @@ class ProMP:
         )
         wf = fit_weights(batch, phase, self.basis, self.ridge)
         weights = wf.flat_weights()
-        cov_w, shrinkage = shrunk_covariance(weights)
+        cov_w, shrinkage = shrunk_covariance(weights, self.shrinkage)
         n_dims = records[0].n_dims
         resid = wf.residual.reshape(-1, n_dims)[batch.mask.ravel()]
         # A floor keeps cov_y positive definite on noiseless data: 1e-12 of the data's variance.

@@ -58,12 +58,16 @@ def save_promp(model: ProMP, path: str | Path) -> None:
         ],
         dtype=float,
     )
+    shrinkage = (
+        model.shrinkage if isinstance(model.shrinkage, str) else repr(float(model.shrinkage))
+    )
     out: dict[str, np.ndarray] = {
         "format_version": np.array(FORMAT_VERSION),
         "kind": np.array(_KIND),
         "settings": settings,
         "setting_shape": np.array([np.nan, np.nan] if shape_auto else list(model.shape)),
         "setting_alignment": np.array(model.alignment),
+        "setting_shrinkage": np.array(shrinkage),
         "n_dims": np.array(model.n_dims_),
         "aligned": np.array(model.aligned_),
         "t_ref": np.array(model.t_ref_),
@@ -147,6 +151,7 @@ def _from_arrays(a: dict[str, np.ndarray]) -> ProMP:
         ridge=float(ridge),
         min_duration=float(min_duration),
         ignore_offsets=bool(offsets),
+        shrinkage=_shrinkage_setting(str(a["setting_shrinkage"])),
         max_iter=int(max_iter),
         min_phase_std=float(min_std),
     )
@@ -201,3 +206,7 @@ def _from_arrays(a: dict[str, np.ndarray]) -> ProMP:
             history=a["ar_history"],
         )
     return model
+
+
+def _shrinkage_setting(text: str) -> str | float:
+    return text if text in ("auto", "ledoit-wolf") else float(text)

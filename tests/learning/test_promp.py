@@ -89,8 +89,10 @@ def test_conditioned_mean_passes_through_the_via_point_with_smaller_variance(mod
     post = model.condition(JointViaPoint(0.4, target, cov=cov))
     var = post.cov([0.4])[0]
     assert np.all(np.linalg.eigvalsh(cov - var) >= -1e-15)
-    tight = model.condition(JointViaPoint(0.4, target, cov=1e-10))
-    np.testing.assert_allclose(tight.mean([0.4])[0], target, atol=1e-6)
+    # A via-point held far tighter than the prior's spread there is passed through.
+    tight_cov = 1e-8 * model.cov([0.4])[0]
+    tight = model.condition(JointViaPoint(0.4, target, cov=tight_cov))
+    np.testing.assert_allclose(tight.mean([0.4])[0], target, atol=1e-5)
     exact = model.condition(JointViaPoint(0.4, target, cov=0.0))
     np.testing.assert_allclose(exact.mean([0.4])[0], target, atol=1e-9)
 
@@ -104,7 +106,7 @@ def test_conditioning_returns_a_new_model_and_leaves_the_old_one(model):
 
 
 def test_velocity_via_point_sets_the_velocity(model):
-    post = model.condition(JointViaPoint(0.5, [0.0, 1.0], derivative=1, cov=1e-10))
+    post = model.condition(JointViaPoint(0.5, [0.0, 1.0], derivative=1, cov=0.0))
     t_half = model.reference_timing_.time_of_phase([0.5])
     np.testing.assert_allclose(post.mean(t=t_half, derivative=1)[0], [0.0, 1.0], atol=1e-4)
 

@@ -1,0 +1,324 @@
+"""Recognition of a movement and its phase, sample by sample (paper Eq. 9-11, DESIGN.md 6-7).
+
+:class:`RecognitionStream` is the one implementation: :meth:`MovementLibrary.recognize
+<phasemp.learning.recognition.MovementLibrary.recognize>` feeds a whole trajectory to a new stream
+in one vectorised call, :meth:`RecognitionStream.update` feeds one sample; both run the same code,
+so they give the same numbers.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from phasemp.errors import InvalidDemonstrationError, InvalidParameterError, UnknownNameError
+from phasemp.learning.recognition_result import (
+    METHODS,
+    PhaseEstimateFunction,
+    RecognitionResult,
+    StreamUpdate,
+)
+
+if TYPE_CHECKING:
+    from phasemp.learning.recognition import MovementLibrary
+
+__all__ = ["RecognitionStream"]
+
+
+class RecognitionStream:
+    """Online movement and phase recognition; create with :meth:`MovementLibrary.stream`.
+
+    Args:
+        library: The movement library.
+        method: "integral" (Eq. 9-10), "estimate" (Eq. 11) or "filter" (the phase filter of
+            :mod:`phasemp.learning.phase_filter`).
+        phase_estimate: For "estimate": a causal :data:`PhaseEstimateFunction` (such as a
+            fitted :class:`~phasemp.learning.phase_estimator.PhaseEstimator`) called with all
+            samples seen so far (only the last ``phase_estimate.window`` of them if it has an
+            integer attribute ``window``: it must then look no further back), or ``None`` to
+            pass ``phase`` to every :meth:`update`.
+    """
+
+    def __init__(
+        self,
+        library: MovementLibrary,
+        method: str = "integral",
+        phase_estimate: PhaseEstimateFunction | None = None,
+    ) -> None:
+        if method not in METHODS:
+            raise UnknownNameError(
+                f"unknown recognition method {method!r}; methods are: {', '.join(METHODS)}"
+            )
+        if phase_estimate is not None and not callable(phase_estimate):
+            raise InvalidParameterError(
+                "expected phase_estimate a callable (t, y) -> phase for a stream, got "
+                f"{type(phase_estimate).__name__}; pass per-sample estimates as update(phase=...)"
+            )
+        self.library = library
+        self.method = method
+        self.phase_estimate = phase_estimate
+        self._cum = library.log_prior.copy()
+        self._alpha: np.ndarray | None = None
+        self._reported = (0.0, 0.0)  # the filter's last reported phase MAP and mean
+        self._t_last: float | None = None
+        self._n_samples = 0
+        self._t_hist: list[np.ndarray] = []  # kept only for a phase estimator
+        self._y_hist: list[np.ndarray] = []
+        self._last: tuple[np.ndarray, ...] | None = None
+
+    @property
+    def labels(self) -> tuple[str, ...]:
+        """Class labels, length n_classes."""
+        return self.library.labels
+
+    @property
+    def n_samples(self) -> int:
+        """Number of samples seen."""
+        return self._n_samples
+
+    @property
+    def last(self) -> RecognitionResult | None:
+        """The posteriors after the latest sample (None before any)."""
+        return None if self._last is None else self._result(*(a[-1:] for a in self._last))
+
+    def update(self, t: float, y: ArrayLike, phase: float | None = None) -> StreamUpdate:
+        """Take in one sample.
+
+        Args:
+            t: Its time, in [s], later than the previous sample's.
+            y: The sample, shape (n_dims,); NaN entries are missing (marginalised).
+            phase: Its phase estimate, in [0, 1], for method "estimate" without an estimator.
+
+        Returns:
+            The class posterior, shape (n_classes,), and the phase MAP and mean of the sample.
+        """
+        y_arr = np.asarray(y, dtype=float)
+        if y_arr.shape != (self.library.n_dims,):
+            raise InvalidDemonstrationError(
+                f"expected one sample y of shape ({self.library.n_dims},), got shape {y_arr.shape}"
+            )
+        t_f = float(t)
+        if not math.isfinite(t_f):
+            raise InvalidDemonstrationError(f"expected a finite t, got {t_f}")
+        if self._t_last is not None and t_f <= self._t_last:
+            raise InvalidDemonstrationError(
+                f"expected a time after the previous sample's t = {self._t_last}, got {t_f}"
+            )
+        if np.isinf(y_arr).any():
+            raise InvalidDemonstrationError(
+                f"expected finite y (NaN for a missing value), got {y_arr.tolist()}"
+            )
+        est = None if phase is None else np.array([float(phase)])
+        out = self._step(np.array([t_f]), y_arr[None, :], est)
+        return StreamUpdate(out[3][0], float(out[5][0]), float(out[6][0]))
+
+    def extend(
+        self, t: ArrayLike, y: ArrayLike, phase: ArrayLike | None = None
+    ) -> RecognitionResult:
+        """Take in a run of samples at once (vectorised over the samples).
+
+        Args:
+            t: Times, shape (n_steps,), in [s], strictly increasing, after the previous sample.
+            y: Samples, shape (n_steps, n_dims); NaN entries are missing (marginalised).
+            phase: Phase estimates, shape (n_steps,), in [0, 1] (NaN: none, the sample falls back
+                to the integral), for method "estimate" without an estimator.
+
+        Returns:
+            The posteriors after each of these samples.
+        """
+        t_arr, y_arr = self._checked(t, y)
+        est = None if phase is None else np.atleast_1d(np.asarray(phase, dtype=float))
+        if est is not None and est.shape != t_arr.shape:
+            raise InvalidParameterError(
+                f"expected phase estimates of shape {t_arr.shape}, got shape {est.shape}"
+            )
+        return self._result(*self._step(t_arr, y_arr, est))
+
+    def _step(self, t: np.ndarray, y: np.ndarray, est: np.ndarray | None) -> tuple[np.ndarray, ...]:
+        """The shared per-sample code of update and extend (inputs checked)."""
+        missing = np.isnan(y)
+        any_missing = bool(missing.any())
+        none_seen = missing.all(axis=1) if any_missing else None
+        est = self._estimates(t, y, est)
+        if self.method == "filter":
+            inc, phase_k = self._filter_terms(t, y, none_seen)
+        else:
+            inc, phase_k = self._independent_terms(t, y, est, any_missing)
+        if none_seen is not None:
+            inc[none_seen] = 0.0  # nothing observed: the sample changes nothing
+        self._t_last = float(t[-1])
+        self._n_samples += len(t)
+        self._last = self._combine(t, inc, phase_k)
+        return self._last
+
+    # ------------------------------------------------------------------ per-sample terms
+    # Each returns the samples' log-likelihood increments, shape (n_steps, n_classes), and the
+    # per-class phase posteriors, shape (n_phase, n_steps, n_classes) (grid first: see
+    # ObservationModel).
+    def _independent_terms(
+        self, t: np.ndarray, y: np.ndarray, est: np.ndarray | None, any_missing: bool
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Eq. 9 (integral over p(phase | t)) or Eq. 11 (at the estimated phase) per sample."""
+        obs = self.library.observation_model
+        at = None if est is None else np.isfinite(est)
+        if at is None or not at.any():
+            return self._integral(t, y, any_missing)
+        inc = np.zeros((len(t), obs.n_classes))
+        phase_k = np.zeros((len(obs.phase_grid), len(t), obs.n_classes))
+        if not at.all():
+            inc[~at], phase_k[:, ~at] = self._integral(t[~at], y[~at], any_missing)
+        p = np.clip(est[at], 0.0, 1.0)  # type: ignore[index]
+        inc[at] = obs.log_density_at(p, y[at])
+        phase_k[:, at] = _point_mass(p, obs.phase_grid)[..., None]
+        return inc, phase_k
+
+    def _integral(
+        self, t: np.ndarray, y: np.ndarray, any_missing: bool
+    ) -> tuple[np.ndarray, np.ndarray]:
+        obs = self.library.observation_model
+        log_prior, log_norm = obs.unnormalised_log_phase_prior(t)
+        joint = obs.log_density_grid(y, any_missing) + log_prior
+        top = np.maximum.reduce(joint, axis=0)
+        e = np.exp(joint - top)
+        total = np.add.reduce(e, axis=0)
+        return np.log(total) + top - log_norm, e / total
+
+    def _filter_terms(
+        self, t: np.ndarray, y: np.ndarray, none_seen: np.ndarray | None
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """The forward filter of the phase, one sample after the other."""
+        filt = self.library.phase_filter
+        density = filt.log_density(y, none_seen is not None)  # (n, K, S)
+        inc = np.empty((len(t), filt.n_classes))
+        log_alpha = np.empty(density.shape)
+        t_prev = self._t_last
+        for n in range(len(t)):
+            gone = none_seen is not None and bool(none_seen[n])
+            t_n = float(t[n])
+            self._alpha, inc[n] = filt.step(self._alpha, t_prev, t_n, density[n], gone)
+            log_alpha[n] = self._alpha
+            t_prev = t_n
+        return inc, filt.on_phase_grid(log_alpha)
+
+    def _combine(
+        self, t: np.ndarray, inc: np.ndarray, phase_k: np.ndarray
+    ) -> tuple[np.ndarray, ...]:
+        """Floor the terms, accumulate the evidence, mix the per-class phase posteriors."""
+        lib = self.library
+        floored = np.maximum(inc, inc.max(axis=1, keepdims=True) - lib.sample_log_floor)
+        cum = np.add.accumulate(np.vstack([self._cum, floored]), axis=0)[1:]
+        self._cum = cum[-1].copy()
+        odds = np.maximum(cum - cum.max(axis=1, keepdims=True), -lib.max_log_odds)
+        post = np.exp(odds)
+        post /= post.sum(axis=1, keepdims=True)
+        mixed = np.einsum("jnk,nk->jn", phase_k, post)
+        mixed /= np.add.reduce(mixed, axis=0)
+        grid = lib.phase_grid
+        phase_map = grid[np.argmax(mixed, axis=0)]
+        phase_mean = np.add.reduce(mixed * grid[:, None], axis=0)
+        if self.method == "filter":  # report running maxima: the phase never runs backwards
+            phase_map = np.maximum.accumulate(np.append(self._reported[0], phase_map))[1:]
+            phase_mean = np.maximum.accumulate(np.append(self._reported[1], phase_mean))[1:]
+            self._reported = (float(phase_map[-1]), float(phase_mean[-1]))
+        return t, cum, phase_k, post, mixed, phase_map, phase_mean
+
+    def _result(
+        self,
+        t: np.ndarray,
+        cum: np.ndarray,
+        phase_k: np.ndarray,
+        post: np.ndarray,
+        mixed: np.ndarray,
+        phase_map: np.ndarray,
+        phase_mean: np.ndarray,
+    ) -> RecognitionResult:
+        return RecognitionResult(
+            labels=self.library.labels,
+            t=t,
+            phase_grid=self.library.phase_grid,
+            log_evidence=cum,
+            class_posterior=post,
+            class_phase_posterior=np.transpose(phase_k, (1, 2, 0)),
+            phase_posterior=mixed.T,
+            phase_map=phase_map,
+            phase_mean=phase_mean,
+        )
+
+    # ------------------------------------------------------------------ input checks
+    def _checked(self, t: ArrayLike, y: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
+        t_arr = np.atleast_1d(np.asarray(t, dtype=float))
+        y_arr = np.asarray(y, dtype=float)
+        d = self.library.n_dims
+        if t_arr.ndim != 1 or len(t_arr) == 0:
+            raise InvalidDemonstrationError(
+                f"expected t of shape (n_steps,) with n_steps >= 1, got shape {t_arr.shape}"
+            )
+        if y_arr.shape != (len(t_arr), d):
+            raise InvalidDemonstrationError(
+                f"expected y of shape ({len(t_arr)}, {d}) for {len(t_arr)} times and a library "
+                f"of {d} dimensions, got shape {y_arr.shape}"
+            )
+        if not np.all(np.isfinite(t_arr)):
+            bad = int(np.flatnonzero(~np.isfinite(t_arr))[0])
+            raise InvalidDemonstrationError(f"expected finite t, got {t_arr[bad]} at index {bad}")
+        if np.any(np.isinf(y_arr)):
+            row, col = np.argwhere(np.isinf(y_arr))[0]
+            raise InvalidDemonstrationError(
+                f"expected finite y (NaN for a missing value), got {y_arr[row, col]} at sample "
+                f"{row}, dimension {col}"
+            )
+        steps = np.diff(t_arr)
+        if np.any(steps <= 0):
+            bad = int(np.flatnonzero(steps <= 0)[0]) + 1
+            raise InvalidDemonstrationError(
+                "expected t of shape (n_steps,) strictly increasing, got a "
+                f"{'repeat' if steps[bad - 1] == 0 else 'decrease'} at index {bad}"
+            )
+        if self._t_last is not None and t_arr[0] <= self._t_last:
+            raise InvalidDemonstrationError(
+                f"expected a time after the previous sample's t = {self._t_last}, got {t_arr[0]}"
+            )
+        return t_arr, y_arr
+
+    def _estimates(self, t: np.ndarray, y: np.ndarray, est: np.ndarray | None) -> np.ndarray | None:
+        if self.method != "estimate":
+            if est is not None:
+                raise InvalidParameterError(
+                    f"phase estimates are used by method 'estimate' only, not {self.method!r}"
+                )
+            return None
+        if est is not None:
+            return est
+        if self.phase_estimate is None:
+            raise InvalidParameterError(
+                "method 'estimate' needs phase estimates: give phase_estimate (an array of shape "
+                "(n_steps,) or a callable (t, y) -> phase), or pass phase= to update"
+            )
+        t_all = np.concatenate([*self._t_hist, t])
+        y_all = np.concatenate([*self._y_hist, y])
+        window = getattr(self.phase_estimate, "window", None)
+        if isinstance(window, int) and window > 0:  # it sees no further back: keep no more
+            keep = window + len(t)
+            t_all, y_all = t_all[-keep:], y_all[-keep:]
+        self._t_hist, self._y_hist = [t_all], [y_all]
+        out = np.asarray(self.phase_estimate(t_all, y_all), dtype=float)
+        if out.shape != t_all.shape:
+            raise InvalidParameterError(
+                f"expected the phase estimator to return shape {t_all.shape}, got {out.shape}"
+            )
+        return out[-len(t) :]
+
+
+def _point_mass(phase: np.ndarray, grid: np.ndarray) -> np.ndarray:
+    """A point mass at each phase spread onto its two grid neighbours, (n_phase, n)."""
+    n = len(grid)
+    lo = np.clip(np.searchsorted(grid, phase, side="right") - 1, 0, n - 2)
+    frac = np.clip((phase - grid[lo]) / (grid[lo + 1] - grid[lo]), 0.0, 1.0)
+    w = np.zeros((n, len(phase)))
+    cols = np.arange(len(phase))
+    w[lo, cols] = 1.0 - frac
+    w[lo + 1, cols] += frac
+    return w

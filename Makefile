@@ -6,6 +6,10 @@ STAMP := $(VENV)/.installed
 
 .PHONY: demo test lint bench clean
 
+# One BLAS thread: the matrices here are small, and two threads fighting over two shared cores
+# made training and tests several times slower than one.
+export OPENBLAS_NUM_THREADS ?= 1
+
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip

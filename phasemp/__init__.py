@@ -32,6 +32,7 @@ from phasemp.learning import (
     LinearPhase,
     MovementLibrary,
     PhaseDistribution,
+    PhaseEstimator,
     ProMP,
     align_demonstrations,
 )
@@ -52,6 +53,7 @@ __all__ = [
     "MovementLibrary",
     "NotFittedError",
     "PhaseDistribution",
+    "PhaseEstimator",
     "PhasempError",
     "ProMP",
     "SolverError",

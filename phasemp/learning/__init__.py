@@ -4,6 +4,7 @@ from phasemp.learning.alignment import AlignmentResult, align_demonstrations, al
 from phasemp.learning.basis import GaussianBasis
 from phasemp.learning.phase import BetaPhase, LinearPhase
 from phasemp.learning.phase_distribution import PhaseDistribution
+from phasemp.learning.phase_estimator import PhaseEstimator
 from phasemp.learning.phase_filter import PhaseFilter
 from phasemp.learning.promp import ProMP
 from phasemp.learning.recognition import MovementLibrary
@@ -20,6 +21,7 @@ __all__ = [
     "MovementLibrary",
     "PhaseDistribution",
     "PhaseEstimateFunction",
+    "PhaseEstimator",
     "PhaseFilter",
     "ProMP",
     "RecognitionResult",

@@ -16,10 +16,10 @@ from phasemp.generation.phase_fit import (
     profile_from_samples,
 )
 from phasemp.generation.prediction import Prediction, predict
+from phasemp.generation.solver_stats import SolverStats
 from phasemp.generation.task_refinement import TaskRefinementReport, refine_task_space
 from phasemp.generation.timing import (
     FreePhaseViaPoint,
-    SolverStats,
     TimedTrajectory,
     refine_timing,
     timing_prior,

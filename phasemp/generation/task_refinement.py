@@ -32,7 +32,8 @@ from scipy import linalg, sparse
 
 from phasemp.errors import InvalidParameterError, InvalidViaPointError, SolverError
 from phasemp.generation.constrained import weight_factor
-from phasemp.generation.timing import SolverStats, symbolic_features
+from phasemp.generation.solver_stats import SolverStats
+from phasemp.generation.timing_nlp import symbolic_features
 from phasemp.generation.via_points import CartesianViaPoint
 from phasemp.kinematics.robot import RobotModel
 from phasemp.kinematics.symbolic import fk_function

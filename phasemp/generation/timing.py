@@ -8,24 +8,26 @@ The grid's phases are fixed (a uniform s grid under the initial shape), so the f
 are numbers; with the shape fixed so are ``f`` and ``f'`` (scipy, exact), with a free shape the
 grid's times ``s_j`` become variables tied to the phases by Simpson's rule and ``f`` a CasADi
 expression of ``(a, b, s_j)``. Via-point phases under a free shape use 16-point Gauss-Legendre
-quadrature of ``I_{a,b}``. One IPOPT solver is built per problem structure and cached; the data
-(weights, limits, timing prior, via-points) enter as parameters.
+quadrature of ``I_{a,b}``. One IPOPT solver is built per problem structure and cached
+(:mod:`phasemp.generation.timing_nlp`); the data (weights, limits, timing prior, via-points)
+enter as parameters (:mod:`phasemp.generation.timing_nlp_data`).
 """
 
 from __future__ import annotations
 
-import functools
 import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, replace
 from typing import Any
 
-import casadi
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy import special
 
 from phasemp.errors import InvalidParameterError, InvalidViaPointError, SolverError
+from phasemp.generation.solver_stats import SolverStats
+from phasemp.generation.timing_nlp import Structure, symbolic_features
+from phasemp.generation.timing_nlp import timing_solver as _solver  # benchmarks clear its cache
+from phasemp.generation.timing_nlp_data import motion_weights, problem_data
 from phasemp.kinematics.robot import RobotModel
 from phasemp.learning.phase import BetaPhase
 from phasemp.learning.promp import ProMP
@@ -39,27 +41,6 @@ __all__ = [
     "symbolic_features",
     "timing_prior",
 ]
-
-_EDGE = 1e-9  # grid ends and via-point times stay this far inside (0, 1): log(s) stays finite
-_GL_X, _GL_W = np.polynomial.legendre.leggauss(16)
-_GL_X, _GL_W = 0.5 * (_GL_X + 1.0), 0.5 * _GL_W  # Gauss-Legendre nodes and weights on [0, 1]
-
-
-@dataclass(frozen=True)
-class SolverStats:
-    """What a solver reported.
-
-    Attributes:
-        status: The solver's own status string (IPOPT's ``return_status``, OSQP's ``status``).
-        iterations: Number of iterations.
-        solve_time: Wall time of the solve (problem construction excluded), in [s].
-        success: Whether the solver reported success.
-    """
-
-    status: str
-    iterations: int
-    solve_time: float
-    success: bool
 
 
 @dataclass(frozen=True)
@@ -113,23 +94,6 @@ class TimedTrajectory:
         return replace(self, t=t_arr, q=q, qd=qd, qdd=qdd)
 
 
-def symbolic_features(centers: ArrayLike, width: float, phase: casadi.SX) -> casadi.SX:
-    """Normalised Gaussian features (paper Eq. 2) at symbolic phases, as CasADi SX.
-
-    Args:
-        centers: Feature centres, shape (n_basis,), in units of phase.
-        width: Standard deviation of each bell, in units of phase.
-        phase: Phases, SX of shape (n, 1), in [0, 1].
-
-    Returns:
-        ``Phi``, SX of shape (n, n_basis).
-    """
-    c = np.asarray(centers, dtype=float)
-    d = casadi.repmat(phase, 1, c.size) - casadi.repmat(casadi.DM(c).T, phase.shape[0], 1)
-    b = casadi.exp(-(d**2) / (2.0 * width**2))
-    return b / casadi.repmat(casadi.sum2(b), 1, c.size)
-
-
 def timing_prior(promp: ProMP) -> tuple[np.ndarray, np.ndarray]:
     """Empirical distribution of the training profiles' ``(duration, a, b)``.
 
@@ -144,172 +108,6 @@ def timing_prior(promp: ProMP) -> tuple[np.ndarray, np.ndarray]:
     mean = theta.mean(axis=0)
     cov = np.cov(theta.T, bias=True) if len(theta) > 1 else np.zeros((3, 3))
     return mean, cov + np.diag([(0.05 * mean[0]) ** 2, 0.25, 0.25])
-
-
-@dataclass(frozen=True)
-class _Structure:
-    """Everything that changes the shape of the program (the key of the solver cache)."""
-
-    n_q: int
-    n_basis: int
-    width: float
-    grid: int
-    free_shape: bool
-    n_via_times: int
-    free_dims: tuple[tuple[int, ...], ...]
-    free_timed: tuple[bool, ...]
-    options: tuple[tuple[str, Any], ...]
-
-
-class _Vector:
-    """Named symbolic blocks of one SX vector; numbers packed in the same column-major order."""
-
-    def __init__(self) -> None:
-        self.blocks: dict[str, tuple[int, int, int]] = {}
-        self._parts: list[casadi.SX] = []
-        self.size = 0
-
-    def add(self, name: str, rows: int, cols: int = 1) -> casadi.SX:
-        sym = casadi.SX.sym(name, rows, cols)
-        self.blocks[name] = (self.size, rows, cols)
-        self._parts.append(casadi.vec(sym))
-        self.size += rows * cols
-        return sym
-
-    def sym(self) -> casadi.SX:
-        return casadi.vertcat(*self._parts)
-
-    def pack(self, values: Mapping[str, ArrayLike], fill: float = 0.0) -> np.ndarray:
-        out = np.full(self.size, fill)
-        for name, value in values.items():
-            if name not in self.blocks:  # a block of the other vector (a, b) or an unused one
-                continue
-            start, rows, cols = self.blocks[name]
-            block = np.broadcast_to(
-                np.asarray(value, dtype=float).reshape(-1, order="F"), rows * cols
-            )
-            out[start : start + rows * cols] = block
-        return out
-
-    def get(self, vector: np.ndarray, name: str) -> np.ndarray:
-        start, rows, cols = self.blocks[name]
-        return np.asarray(vector[start : start + rows * cols]).ravel()
-
-
-def _density(a: Any, b: Any, s: Any) -> Any:
-    """Unnormalised beta density ``s^(a-1) (1-s)^(b-1)`` (numbers or SX, s inside (0, 1))."""
-    return casadi.exp((a - 1.0) * casadi.log(s) + (b - 1.0) * casadi.log(1.0 - s))
-
-
-def _beta_cdf(a: casadi.SX, b: casadi.SX, u: casadi.SX) -> casadi.SX:
-    """``I_{a,b}(u)`` for u of shape (k, 1) in (0, 1], by 16-point Gauss-Legendre quadrature."""
-    nodes = casadi.mtimes(u, casadi.DM(_GL_X).T)  # (k, 16)
-    total = casadi.dot(_density(a, b, casadi.DM(_GL_X)), casadi.DM(_GL_W))
-    return u * casadi.mtimes(_density(a, b, nodes), casadi.DM(_GL_W)) / total
-
-
-@functools.lru_cache(maxsize=32)
-def _solver(st: _Structure) -> tuple[casadi.Function, _Vector, _Vector, int, int]:
-    """The IPOPT solver of one structure, its variable and parameter layouts, n_g, n_limits."""
-    x, p = _Vector(), _Vector()
-    D, t0 = x.add("D", 1), x.add("t0", 1)
-    a, b = (x.add(k, 1) for k in "ab") if st.free_shape else (p.add(k, 1) for k in "ab")
-    u, phase_free = x.add("u", st.n_via_times), x.add("phase_free", len(st.free_dims))
-    u_free = x.add("u_free", sum(st.free_timed))
-    g, equalities, via_cost = _limit_constraints(st, x, p, D, a, b, phase_free)
-    n_limits = int(casadi.vertcat(*g).shape[0])
-    g.extend(equalities)
-    g.append(t0 + D * u - p.add("t_via", st.n_via_times))
-    if st.free_shape:
-        g.append(_beta_cdf(a, b, u) - p.add("phase_via", st.n_via_times))
-    timed = [i for i, flag in enumerate(st.free_timed) if flag]
-    if timed:
-        g.append(t0 + D * u_free - p.add("t_free", len(timed)))
-        g.append(_beta_cdf(a, b, u_free) - phase_free[timed])
-    theta = casadi.vertcat(D, a, b) if st.free_shape else D
-    dt = theta - p.add("mu", theta.shape[0])
-    prec = p.add("prec", theta.shape[0], theta.shape[0])
-    cost = p.add("w_duration", 1) * D / p.add("d_ref", 1) + via_cost
-    cost += p.add("w_timing", 1) * 0.5 * casadi.mtimes(dt.T, casadi.mtimes(prec, dt))
-    opts: dict[str, Any] = {"print_time": False, "ipopt.print_level": 0, "ipopt.sb": "yes"}
-    opts.update({"ipopt.tol": 1e-9, "ipopt.max_iter": 300, "ipopt.mu_strategy": "adaptive"})
-    opts.update(dict(st.options))
-    nlp = {"x": x.sym(), "p": p.sym(), "f": cost, "g": casadi.vertcat(*g)}
-    solver = casadi.nlpsol("refine_timing", "ipopt", nlp, opts)
-    return solver, x, p, int(nlp["g"].shape[0]), n_limits
-
-
-def _limit_constraints(
-    st: _Structure,
-    x: _Vector,
-    p: _Vector,
-    D: casadi.SX,
-    a: casadi.SX,
-    b: casadi.SX,
-    phase_free: casadi.SX,
-) -> tuple[list[casadi.SX], list[casadi.SX], casadi.SX]:
-    """Velocities and accelerations over their limits on the grid, equalities, and a cost.
-
-    The phases ``phase_j`` of the grid are fixed (those of a uniform ``s`` grid under the initial
-    shape), so the features there are numbers. With a free shape their normalised times ``s_j``
-    are variables tied to the phases by Simpson's rule on each interval (the equalities). All
-    joints of a grid point share the time scaling: where the weights are fixed only the largest
-    velocity ratio of a grid point is kept (and the largest acceleration ratio with a fixed
-    shape), an exact reduction. The cost is that of the free-phase via-points.
-
-    Returns:
-        Ratios to keep within [-1, 1], expressions to keep at 0, and the cost.
-    """
-    n_q, grid, equalities = st.n_q, st.grid, []
-    if st.free_shape:
-        s = casadi.vertcat(_EDGE, x.add("s", grid - 2), 1.0 - _EDGE)
-        total = casadi.dot(_density(a, b, casadi.DM(_GL_X)), casadi.DM(_GL_W))
-        f, f_mid = _density(a, b, s) / total, _density(a, b, 0.5 * (s[1:] + s[:-1])) / total
-        fp = f * ((a - 1.0) / s - (b - 1.0) / (1.0 - s))
-        pieces = (s[1:] - s[:-1]) / 6.0 * (f[:-1] + 4.0 * f_mid + f[1:])
-        equalities.append(pieces[: grid - 2] - p.add("dphase", grid - 2))
-    else:
-        f, fp = p.add("f", grid), p.add("fp", grid)
-    via_cost = casadi.SX(0.0)
-    if st.free_dims:
-        Wt, via_cost = _conditioned_weights(st, p, phase_free)
-        F1, F2 = p.add("F1", grid, st.n_basis), p.add("F2", grid, st.n_basis)
-        inv_v, inv_a = p.add("inv_v", 1, n_q), p.add("inv_a", 1, n_q)
-        V1, V2 = casadi.mtimes(F1, Wt), casadi.mtimes(F2, Wt)
-        vel = casadi.vec(V1 * casadi.repmat(f, 1, n_q) * casadi.repmat(inv_v, grid, 1)) / D
-        A1, A2 = V1 * casadi.repmat(inv_a, grid, 1), V2 * casadi.repmat(inv_a, grid, 1)
-    else:
-        vel = p.add("v_max", grid) * f / D
-        A1, A2 = p.add("A1", grid, n_q), p.add("A2", grid, n_q)
-    if st.free_shape or st.free_dims:
-        acc = A2 * casadi.repmat(f**2, 1, n_q) + A1 * casadi.repmat(fp, 1, n_q)
-        return [vel, casadi.vec(acc) / D**2], equalities, via_cost
-    return [vel, p.add("a_max", grid) / D**2], equalities, via_cost
-
-
-def _conditioned_weights(
-    st: _Structure, p: _Vector, phase_free: casadi.SX
-) -> tuple[casadi.SX, casadi.SX]:
-    """Weights conditioned on the free-phase via-points (Eq. 12), (n_basis, n_q), and a cost.
-
-    The cost is half the Mahalanobis distance of the via-points' values under the prior at their
-    phases: it makes the program prefer phases where the prior already passes near them.
-    """
-    nb, n_w = st.n_basis, st.n_q * st.n_basis
-    w = p.add("w", n_w)
-    phi = symbolic_features(np.linspace(0.0, 1.0, nb), st.width, phase_free)
-    rows = []
-    for i, dims in enumerate(st.free_dims):
-        for d in dims:
-            row = casadi.SX.zeros(1, n_w)
-            row[0, d * nb : (d + 1) * nb] = phi[i, :]
-            rows.append(row)
-    H = casadi.vertcat(*rows)
-    HS = casadi.mtimes(H, p.add("cov_w", n_w, n_w))
-    S = casadi.mtimes(HS, H.T) + p.add("cov_via", H.shape[0], H.shape[0])
-    r = p.add("value_via", H.shape[0]) - casadi.mtimes(H, w)
-    z = casadi.solve(S, r)
-    return casadi.reshape(w + casadi.mtimes(HS.T, z), nb, st.n_q), 0.5 * casadi.dot(r, z)
 
 
 def refine_timing(
@@ -378,7 +176,7 @@ def refine_timing(
             f"expected weights >= 0, got {duration_weight}, {timing_weight}"
         )
     fvps = list(free_phase_via_points)
-    st = _Structure(
+    st = Structure(
         robot.n_q,
         promp.basis.n_basis,
         promp.basis.width,
@@ -391,7 +189,7 @@ def refine_timing(
     )
     solver, xl, pl, n_g, n_limits = _solver(st)
     shape0 = tuple(float(np.clip(v, lo, hi)) for v in promp.shape_) if free else promp.shape_
-    values, x0, lower, upper = _problem_data(
+    values, x0, lower, upper = problem_data(
         promp, robot, w, prior, st, shape0, via_times, fvps, (duration_weight, timing_weight)
     )
     lower.update(a=lo, b=lo)
@@ -424,65 +222,9 @@ def refine_timing(
     phases = np.clip(xl.get(xs, "phase_free"), 0.0, 1.0)
     profile = BetaPhase(a, b, t0, t0 + D - promp.t_ref_, promp.t_ref_)
     empty = np.zeros(0)
-    w_out = _motion_weights(promp, w, fvps, phases)
+    w_out = motion_weights(promp, w, fvps, phases)
     out = TimedTrajectory(empty, empty, empty, empty, profile, w_out, phases, stats)
     return out.resampled(promp, t0 + D * np.linspace(0.0, 1.0, st.grid))
-
-
-def _problem_data(
-    promp: ProMP,
-    robot: RobotModel,
-    w: np.ndarray,
-    prior: tuple[np.ndarray, np.ndarray],
-    st: _Structure,
-    shape: tuple[float, ...],
-    via_times: Sequence[tuple[float, float]],
-    fvps: list[FreePhaseViaPoint],
-    cost_weights: tuple[float, float],
-) -> tuple[dict[str, Any], dict[str, Any], dict[str, Any], dict[str, Any]]:
-    """Parameter values, initial guess and variable bounds (without a, b and max t0) by name."""
-    a0, b0 = shape
-    inv_v, inv_a = 1.0 / robot.velocity_limits, 1.0 / robot.acceleration_limits
-    n_theta = 3 if st.free_shape else 1
-    mean, cov = prior[0][:n_theta], prior[1][:n_theta, :n_theta]
-    vp_phase = np.array([v[0] for v in via_times], dtype=float)
-    timed = [fp for fp in fvps if fp.time is not None]
-    values: dict[str, Any] = {
-        "w": w,
-        "inv_v": inv_v,
-        "inv_a": inv_a,
-        "a": a0,
-        "b": b0,
-        "phase_via": vp_phase,
-        "t_via": [v[1] for v in via_times],
-        "t_free": [fp.time for fp in timed],
-        "mu": mean,
-        "prec": np.linalg.inv(cov),
-        "w_duration": cost_weights[0],
-        "d_ref": mean[0],
-        "w_timing": cost_weights[1],
-    }
-    w0 = _motion_weights(promp, w, fvps, np.array([fp.via_point.phase for fp in fvps]))
-    values.update(_grid_terms(promp, w0, a0, b0, st.grid, inv_v, inv_a))
-    if fvps:
-        values["cov_w"] = promp.cov_w_
-        values["value_via"] = np.concatenate([fp.via_point.value for fp in fvps])
-        values["cov_via"] = _block_diag([np.asarray(fp.via_point.cov) for fp in fvps])
-    # Start feasible for the limits: at the shortest duration they allow for the initial guess,
-    # or at the duration minimising the cost without limits if it is longer.
-    d_free = mean[0] - cost_weights[0] * cov[0, 0] / (cost_weights[1] * mean[0] + 1e-300)
-    speed = (values["v_max"] * values["f"]).max()
-    d0 = max(1.01 * max(speed, np.sqrt(values["a_max"].max()), 1e-6), d_free)
-    u0 = np.clip(special.betaincinv(a0, b0, vp_phase), _EDGE, 1.0)
-    uf0 = np.clip(special.betaincinv(a0, b0, [fp.via_point.phase for fp in timed]), _EDGE, 1.0)
-    x0 = {"D": d0, "a": a0, "b": b0, "u": u0, "u_free": uf0}
-    x0.update(phase_free=[fp.via_point.phase for fp in fvps], s=np.linspace(0, 1, st.grid)[1:-1])
-    u_lo, u_hi = (_EDGE, 1.0) if st.free_shape else (u0, u0)
-    lower = {"D": 0.01 * mean[0], "u": u_lo, "u_free": _EDGE, "s": _EDGE}
-    upper = {"D": 100.0 * mean[0], "u": u_hi, "u_free": 1.0, "s": 1.0 - _EDGE}
-    lower["phase_free"] = [fp.phase_bounds[0] for fp in fvps]
-    upper["phase_free"] = [fp.phase_bounds[1] for fp in fvps]
-    return values, x0, lower, upper
 
 
 def _checked(
@@ -529,63 +271,3 @@ def _checked(
             "limits; use shape='free'"
         )
     return w, timing_prior(promp), shape == "free"
-
-
-def _grid_terms(
-    promp: ProMP,
-    w: np.ndarray,
-    a: float,
-    b: float,
-    grid: int,
-    inv_v: np.ndarray,
-    inv_a: np.ndarray,
-) -> dict[str, np.ndarray]:
-    """Numbers of the grid for the initial shape (a, b) and weights w.
-
-    Returns:
-        ``F1``, ``F2``: feature derivatives at the grid's phases, (grid, n_basis); ``f``, ``fp``:
-        beta density and its slope at the uniform s grid, (grid,); ``dphase``: phase steps
-        (grid - 2,); ``A1``, ``A2``: ``dPsi w`` and ``d2Psi w`` over the acceleration limits,
-        (grid, n_q); ``v_max`` and ``a_max``: the largest ``|qd| D`` and ``|qdd| D^2`` over the
-        limits per grid point for this shape, (grid,).
-    """
-    unit = BetaPhase(a, b, 0.0, 0.0, 1.0)  # s is the time of this profile
-    s = np.linspace(0.0, 1.0, grid)
-    phase = unit.phase(s)
-    _, F1, F2 = promp.basis.features_and_derivatives(phase, max_derivative=2)
-    f, fp = unit.phase_velocity(s), unit.phase_acceleration(s)
-    W = w.reshape(promp.n_dims_, -1).T
-    V1, V2 = F1 @ W, F2 @ W
-    acc = (V2 * (f**2)[:, None] + V1 * fp[:, None]) * inv_a
-    return {
-        "F1": F1,
-        "F2": F2,
-        "f": f,
-        "fp": fp,
-        "dphase": np.diff(phase)[: grid - 2],
-        "A1": V1 * inv_a,
-        "A2": V2 * inv_a,
-        "v_max": np.abs(V1 * inv_v).max(axis=1),
-        "a_max": np.abs(acc).max(axis=1),
-    }
-
-
-def _motion_weights(
-    promp: ProMP, w: np.ndarray, free_vps: Sequence[FreePhaseViaPoint], phases: np.ndarray
-) -> np.ndarray:
-    """The weights of the motion: ``w``, or the mean conditioned on the free-phase via-points."""
-    if not free_vps:
-        return w
-    placed = [
-        replace(fp.via_point, phase=float(ph)) for fp, ph in zip(free_vps, phases, strict=True)
-    ]
-    return promp.condition(placed).mean_w_
-
-
-def _block_diag(blocks: list[np.ndarray]) -> np.ndarray:
-    size = sum(blk.shape[0] for blk in blocks)
-    out, k = np.zeros((size, size)), 0
-    for blk in blocks:
-        out[k : k + blk.shape[0], k : k + blk.shape[0]] = blk
-        k += blk.shape[0]
-    return out

@@ -1,9 +1,10 @@
 """RobotModel: a Pinocchio model reduced to the joints that move, with its end effector and limits.
 
 A :class:`RobotModel` wraps a :class:`pinocchio.Model` whose unmoved joints (grippers, other limbs,
-a floating base) are locked at a reference configuration with :func:`pinocchio.buildReducedModel`,
-so its configuration ``q`` has exactly one entry per moved joint (``n_q == n_v``). It owns one
-:class:`pinocchio.Data` that every call reuses: a ``RobotModel`` is cheap to call, not thread-safe.
+a floating base) are locked at a reference configuration with :func:`pinocchio.buildReducedModel`
+(see :mod:`phasemp.kinematics.joint_selection`), so its configuration ``q`` has exactly one entry
+per moved joint (``n_q == n_v``). It owns one :class:`pinocchio.Data` that every call reuses: a
+``RobotModel`` is cheap to call, not thread-safe.
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ import pinocchio as pin
 from numpy.typing import ArrayLike
 
 from phasemp.errors import InvalidParameterError, UnknownNameError
+from phasemp.kinematics.joint_selection import frame_ids, reduce_model
 
 __all__ = ["DEFAULT_ACCELERATION_LIMIT", "RobotModel"]
 
@@ -72,40 +74,15 @@ class RobotModel:
         collision_model: pin.GeometryModel | None = None,
         name: str | None = None,
     ) -> None:
-        full_frames = _frame_ids(model)
-        if ee_frame not in full_frames:
-            raise UnknownNameError(
-                f"frame {ee_frame!r} not found; frames are: {_listing(full_frames)}"
-            )
-        moved = _moved_joint_ids(model, full_frames[ee_frame], joints)
-        q_full = pin.neutral(model) if q_lock is None else np.asarray(q_lock, dtype=float)
-        if q_full.shape != (model.nq,) or not np.all(np.isfinite(q_full)):
-            raise InvalidParameterError(
-                f"expected q_lock of shape (model.nq,) = ({model.nq},) and finite, "
-                f"got shape {q_full.shape}"
-            )
-        locked = [j for j in range(1, model.njoints) if j not in moved]
-        _check_joint_frames(model, locked)
-        geometries = [g for g in (visual_model, collision_model) if g is not None]
-        try:
-            if geometries:
-                self._model, reduced = pin.buildReducedModel(model, geometries, locked, q_full)
-            else:
-                self._model, reduced = pin.buildReducedModel(model, locked, q_full), []
-        except ValueError as error:  # e.g. frames out of order, or names used twice
-            locked_names = [model.names[j] for j in locked]
-            raise InvalidParameterError(
-                f"pinocchio.buildReducedModel cannot lock {locked_names} in this model: {error}"
-            ) from error
-        reduced_iter = iter(reduced)
-        self.visual_model = next(reduced_iter) if visual_model is not None else None
-        self.collision_model = next(reduced_iter) if collision_model is not None else None
+        reduced = reduce_model(model, ee_frame, joints, q_lock, visual_model, collision_model)
+        self._model = reduced.model
+        self.visual_model, self.collision_model = reduced.visual_model, reduced.collision_model
         self._data = self._model.createData()
-        self._frame_ids = _frame_ids(self._model)
+        self._frame_ids = frame_ids(self._model)
         self._ee_frame = ee_frame
         self.name = name if name is not None else (model.name or "robot")
         self._joint_names = tuple(self._model.names[j] for j in range(1, self._model.njoints))
-        self._q_reference = _frozen(q_full[[model.idx_qs[j] for j in moved]])
+        self._q_reference = _frozen(reduced.q_reference)
         self._n_q = n_q = int(self._model.nq)
         self._lower = _frozen(self._model.lowerPositionLimit)
         self._upper = _frozen(self._model.upperPositionLimit)
@@ -383,12 +360,6 @@ class RobotModel:
         return poses, jacobians
 
 
-_SUPPORTED_JOINTS = frozenset(
-    f"JointModel{kind}"
-    for kind in ("RX", "RY", "RZ", "RevoluteUnaligned", "PX", "PY", "PZ", "PrismaticUnaligned")
-)
-
-
 def _frozen(array: ArrayLike) -> np.ndarray:
     out = np.array(array, dtype=float)
     out.flags.writeable = False
@@ -397,62 +368,6 @@ def _frozen(array: ArrayLike) -> np.ndarray:
 
 def _listing(names: Iterable[str]) -> str:
     return ", ".join(names)
-
-
-def _frame_ids(model: pin.Model) -> dict[str, int]:
-    """Frame name -> index of its first occurrence (some URDFs repeat a name)."""
-    ids: dict[str, int] = {}
-    for index, frame in enumerate(model.frames):
-        ids.setdefault(frame.name, index)
-    return ids
-
-
-def _moved_joint_ids(model: pin.Model, ee_frame_id: int, joints: Sequence[str] | None) -> list[int]:
-    """Indices of the joints to move, in the model's order, each checked to be 1-DoF."""
-    if joints is None:
-        chain = [int(j) for j in model.supports[model.frames[ee_frame_id].parentJoint]][1:]
-        if not chain:
-            raise InvalidParameterError(
-                f"frame {model.frames[ee_frame_id].name!r} is fixed to the world: no joint moves it"
-            )
-    else:
-        valid = list(model.names)[1:]
-        unknown = [j for j in joints if j not in valid]
-        if unknown:
-            raise UnknownNameError(f"joint {unknown[0]!r} not found; joints are: {_listing(valid)}")
-        if len(set(joints)) != len(joints) or not joints:
-            raise InvalidParameterError(
-                f"expected distinct joint names, at least one, got {list(joints)}"
-            )
-        chain = sorted(model.getJointId(j) for j in joints)
-    for j in chain:
-        kind = model.joints[j].shortname()
-        if kind not in _SUPPORTED_JOINTS or model.nqs[j] != 1 or model.nvs[j] != 1:
-            raise InvalidParameterError(
-                f"joint {model.names[j]!r} is a {kind} (nq={model.nqs[j]}, nv={model.nvs[j]}); "
-                "only 1-DoF revolute and prismatic joints can be moved: pass joints= without it "
-                "to lock it"
-            )
-    return chain
-
-
-def _check_joint_frames(model: pin.Model, locked: Sequence[int]) -> None:
-    """Check that each locked joint has a frame of its name, in joint order.
-
-    :func:`pinocchio.buildReducedModel` walks the frames forward looking for each locked joint's
-    frame in turn and reads past the end (a crash, not an exception) when one is missing.
-    """
-    names = [frame.name for frame in model.frames]
-    position = 0
-    for joint in locked:
-        try:
-            position = names.index(model.names[joint], position)
-        except ValueError:
-            raise InvalidParameterError(
-                f"joint {model.names[joint]!r} cannot be locked: no frame of its name follows the "
-                "frames of the joints before it; a model built by hand needs "
-                "model.addJointFrame(joint_id, parent_frame) right after each addJoint"
-            ) from None
 
 
 def _as_configuration(q: ArrayLike, n_q: int) -> np.ndarray:

@@ -9,7 +9,8 @@ that would move a joint by more than ``damping`` (near singularities) are damped
 Levenberg-Marquardt style, and a final update that would still jump gets damping added to its
 observation covariance: nothing blows up. The iterations run in the space of the via-point
 configurations (``C = Psi cov_w Psi^T``); only the final update, through
-:meth:`~phasemp.learning.promp.ProMP.condition_linear`, touches the weights.
+:meth:`~phasemp.learning.promp.ProMP.condition_linear`, touches the weights. The stacked
+via-points and their linearisation: :mod:`phasemp.kinematics.cartesian_problem`.
 
 A Kalman mean reaches its target only as the observation covariance goes to zero (residual about
 ``cov / prior variance of the pose * distance``): the default covariances, 1e-12 m^2 and
@@ -18,17 +19,14 @@ A Kalman mean reaches its target only as the observation covariance goes to zero
 
 from __future__ import annotations
 
-import math
-import weakref
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
-import pinocchio as pin
-from scipy import linalg
 
 from phasemp.errors import InvalidParameterError, InvalidViaPointError, UnreachableTargetError
+from phasemp.kinematics.cartesian_problem import CartesianProblem, Linearisation
 from phasemp.kinematics.robot import RobotModel
 from phasemp.learning.promp import ProMP
 
@@ -39,15 +37,8 @@ __all__ = ["TaskSpaceReport", "condition_on_cartesian"]
 
 _MAX_TRIALS = 24  # Levenberg-Marquardt retries per iteration (factor 10 each)
 _NEAR = 1e3  # within this many tolerances, plain steps need not lower the objective
-# Linearisation: errors (m,), Jacobian (m, N), position and orientation residuals (n_vp,) each.
-_Linearisation = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
-_State = tuple[np.ndarray, np.ndarray, _Linearisation]  # z (N,), q (N,), linearisation at q
+_State = tuple[np.ndarray, np.ndarray, Linearisation]  # z (N,), q (N,), linearisation at q
 _Plain = tuple[np.ndarray, np.ndarray, np.ndarray] | None  # (A, q, e) of a plain update
-# Part of a via-point: its index, 0 position or 1 orientation, rows of e, axes, target.
-_Part = tuple[int, int, slice, np.ndarray, np.ndarray]
-_LWA = pin.LOCAL_WORLD_ALIGNED
-_DATA: weakref.WeakKeyDictionary[RobotModel, pin.Data] = weakref.WeakKeyDictionary()
-_REVOLUTE = frozenset(f"JointModel{k}" for k in ("RX", "RY", "RZ", "RevoluteUnaligned"))
 
 
 @dataclass(frozen=True, eq=False)
@@ -74,94 +65,6 @@ class TaskSpaceReport:
     position_residuals: np.ndarray
     orientation_residuals: np.ndarray
     damping: float = 0.0
-
-
-class _Problem:
-    """The stacked via-points of one call, their linearisation and the prior in q-space."""
-
-    def __init__(self, promp: ProMP, robot: RobotModel, vps: list[CartesianViaPoint]) -> None:
-        self.model = robot.model
-        self.data = _data_of(robot)
-        self.n_q = n_q = robot.n_q
-        self.fids = [robot.frame_id(vp.frame) for vp in vps]
-        self.vps = vps
-        phi = promp.basis.features(np.array([vp.phase for vp in vps]))  # (n_vp, n_basis)
-        Psi = np.einsum("ij,vb->vijb", np.eye(n_q), phi)  # Psi(phase) of each via-point
-        self.Psi = Psi.reshape(len(vps) * n_q, promp.n_weights)  # (N, n_weights)
-        self.C = self.Psi @ promp.cov_w_ @ self.Psi.T  # (N, N), [rad^2]
-        self.q0 = self.Psi @ promp.mean_w_  # (N,), [rad]
-        covs = [vp.covariance() for vp in vps]
-        self.R = linalg.block_diag(*covs) if len(covs) > 1 else covs[0]  # (m, m), [m^2], [rad^2]
-        self.R_inv = np.linalg.inv(self.R)
-        self.m = self.R.shape[0]
-        self.parts: list[_Part] = []
-        k = 0
-        for i, vp in enumerate(vps):
-            pairs = ((vp.position, vp.position_axes), (vp.rotation, vp.orientation_axes))
-            for kind, (target, axes) in enumerate(pairs):
-                if target is not None:
-                    self.parts.append((i, kind, slice(k, k + len(axes)), np.array(axes), target))
-                    k += len(axes)
-
-    def linearise(self, q: np.ndarray) -> _Linearisation:
-        """Errors e (m,), their Jacobian A with de = -A dq (m, N), residuals (n_vp,) x 2."""
-        n_q, model, data = self.n_q, self.model, self.data
-        e, A = np.empty(self.m), np.zeros((self.m, q.size))
-        res = np.zeros((2, len(self.vps)))
-        frames = []  # (J, pose) per via-point; the pose copied, data.oMf is overwritten
-        for i, fid in enumerate(self.fids):
-            J = pin.computeFrameJacobian(model, data, q[i * n_q : (i + 1) * n_q], fid, _LWA)
-            frames.append((J, pin.SE3(data.oMf[fid])))
-        for i, kind, rows, axes, target in self.parts:
-            J, pose = frames[i]
-            if kind == 0:  # position
-                error, rate = target - pose.translation, J[:3]
-            else:
-                E = target @ pose.rotation.T
-                error, rate = pin.log3(E), pin.Jlog3(E) @ J[3:]
-            e[rows] = error[axes]
-            A[rows, i * n_q : (i + 1) * n_q] = rate[axes]
-            res[kind, i] = math.sqrt(e[rows] @ e[rows])
-        return e, A, res[0], res[1]
-
-    def merit(self, z: np.ndarray, e: np.ndarray) -> tuple[float, float]:
-        """The MAP objective's terms ``|w - mean_w|^2_{cov_w^-1}`` and ``|e|^2_{R^-1}``.
-
-        ``w - mean_w = cov_w Psi^T z``, so the first term is ``z^T C z``.
-        """
-        return float(z @ self.C @ z), float(e @ self.R_inv @ e)
-
-    def step(
-        self, z: np.ndarray, e: np.ndarray, A: np.ndarray, mu: float, extra: float = 0.0
-    ) -> np.ndarray:
-        """New z after one update: Levenberg-Marquardt factor mu, observation damping extra."""
-        AC = A @ self.C
-        S = AC @ A.T + (1.0 + mu) * self.R
-        if extra:
-            S += extra * np.eye(self.m)
-        v = AC @ z / (1.0 + mu) + e
-        return (mu / (1.0 + mu)) * z + A.T @ np.linalg.solve(S, v)
-
-    def reach_violation(self) -> str | None:
-        """Why a position target is out of reach of its frame (a quick bound), or None."""
-        model, data = self.model, self.data
-        for vp, fid in zip(self.vps, self.fids, strict=True):
-            frame = model.frames[fid]
-            chain = [int(j) for j in model.supports[frame.parentJoint]][1:]
-            if vp.position is None or vp.position_axes != (0, 1, 2) or not chain:
-                continue
-            if any(model.joints[j].shortname() not in _REVOLUTE for j in chain):
-                continue
-            links = [np.linalg.norm(model.jointPlacements[j].translation) for j in chain[1:]]
-            reach = float(np.sum(links) + np.linalg.norm(frame.placement.translation))
-            distance = float(np.linalg.norm(vp.position - data.oMi[chain[0]].translation))
-            if distance > reach * (1.0 + 1e-9) + 1e-9:
-                return (
-                    f"target {vp.position.tolist()} m of frame {frame.name!r} at phase "
-                    f"{vp.phase} is {distance:.4g} m from joint {model.names[chain[0]]!r}; "
-                    f"the frame reaches at most {reach:.4g} m"
-                )
-        return None
 
 
 def condition_on_cartesian(
@@ -207,7 +110,7 @@ def condition_on_cartesian(
         )
     if not (np.isfinite(damping) and damping > 0.0):
         raise InvalidParameterError(f"expected damping > 0 in [rad], got {damping!r}")
-    prob = _Problem(promp, robot, vps)
+    prob = CartesianProblem(promp, robot, vps)
     tol = (float(tol_position), float(tol_orientation))
     first = prob.linearise(prob.q0)
     if on_unreachable == "raise" and (why := prob.reach_violation()) is not None:
@@ -243,7 +146,11 @@ def _within(res_p: np.ndarray, res_r: np.ndarray, tol: tuple[float, float], fact
 
 
 def _iterate(
-    prob: _Problem, lin: _Linearisation, tol: tuple[float, float], max_iter: int, damping: float
+    prob: CartesianProblem,
+    lin: Linearisation,
+    tol: tuple[float, float],
+    max_iter: int,
+    damping: float,
 ) -> tuple[_State, _Plain, int]:
     """Damped Gauss-Newton iterations from the prior mean.
 
@@ -287,7 +194,7 @@ def _iterate(
 
 
 def _bounded_update(
-    prob: _Problem, state: _State, damping: float
+    prob: CartesianProblem, state: _State, damping: float
 ) -> tuple[tuple[np.ndarray, np.ndarray, np.ndarray], float, tuple[np.ndarray, np.ndarray]]:
     """A plain update of the prior at the current mean, its step bounded by observation damping.
 
@@ -334,11 +241,3 @@ def _checked_inputs(
         if not (np.isfinite(value) and value > 0.0):
             raise InvalidParameterError(f"expected {name} > 0, got {value!r}")
     return vps
-
-
-def _data_of(robot: RobotModel) -> pin.Data:
-    """One Pinocchio Data per robot, reused by every call (like RobotModel, not thread-safe)."""
-    data = _DATA.get(robot)
-    if data is None:
-        data = _DATA[robot] = robot.model.createData()
-    return data

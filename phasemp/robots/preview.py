@@ -18,13 +18,13 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import pinocchio as pin
 from numpy.typing import ArrayLike
 
 from phasemp.errors import InvalidParameterError, InvalidViaPointError
 from phasemp.generation.via_points import CartesianViaPoint
 from phasemp.kinematics.robot import RobotModel
-from phasemp.robots.preview_server import SceneRecorder
+from phasemp.robots.preview_geometry import FPS, pose_matrix, robot_animation, tube_mesh
+from phasemp.robots.scene_html import SceneRecorder
 
 if TYPE_CHECKING:
     from phasemp.learning.promp import ProMP
@@ -32,8 +32,6 @@ if TYPE_CHECKING:
 
 __all__ = ["FPS", "Preview", "preview"]
 
-FPS = 30.0
-"""Nominal frame rate of the animations; their key frames sit at the trajectory's time stamps."""
 
 _MEAN, _SAMPLE, _TARGET, _REACHED = 0x1F77B4, 0xFF7F0E, 0xD62728, 0x2CA02C  # colours, 0xRRGGBB
 
@@ -92,7 +90,10 @@ class Preview:
         self.add_trace(trace, name=name, linewidth=4.0, radius=0.006 * size)
         if self._viz is not None:
             self._viz.display(q[0])
-            self._vis.set_animation(self._robot_animation(q, t - min(t[0], 0.0)), play=True)
+            animation = robot_animation(
+                self._vis, self._viz, self.robot.model, q, t - min(t[0], 0.0)
+            )
+            self._vis.set_animation(animation, play=True)
         return self
 
     def show_promp(
@@ -169,7 +170,7 @@ class Preview:
         node["line"].set_object(g.Line(g.PointsGeometry(points.T.astype(np.float32)), line))
         if radius is not None and len(points) > 1:
             surface = g.MeshBasicMaterial(color=color, opacity=opacity)  # no normals: unlit
-            node["tube"].set_object(g.TriangularMeshGeometry(*_tube(points, radius)), surface)
+            node["tube"].set_object(g.TriangularMeshGeometry(*tube_mesh(points, radius)), surface)
         return self
 
     def add_via_points(
@@ -201,7 +202,7 @@ class Preview:
             if reached is not None:
                 reached = self.robot.frame_position(reached, vp.frame)
                 node["reached"].set_object(g.Sphere(0.01), g.MeshLambertMaterial(color=_REACHED))
-                node["reached"].set_transform(_pose(reached))
+                node["reached"].set_transform(pose_matrix(reached))
             origin = vp.position if vp.position is not None else reached
             if origin is None:
                 raise InvalidViaPointError(
@@ -212,7 +213,7 @@ class Preview:
                 node["target"]["sphere"].set_object(g.Sphere(0.025), material)
             if vp.rotation is not None:
                 node["target"]["axes"].set_object(g.triad(0.1))
-            node["target"].set_transform(_pose(origin, vp.rotation))
+            node["target"].set_transform(pose_matrix(origin, vp.rotation))
         return self
 
     def html(self) -> str:
@@ -238,30 +239,12 @@ class Preview:
         points = np.vstack([points, *frames])
         low, high = points.min(axis=0), points.max(axis=0)
         for root in ("/meshcat", "/Grid", "/Axes"):
-            self._vis[root].set_transform(_pose(-0.5 * (low + high)))
+            self._vis[root].set_transform(pose_matrix(-0.5 * (low + high)))
         size = float(np.linalg.norm(high - low))
         direction = np.array([1.0, 0.6, -0.7])  # in the camera's y-up frame: world (1, 0.7, 0.6)
         position = max(0.5, 1.1 * size) * direction / np.linalg.norm(direction)  # fov 75 deg
         self._vis["/Cameras/default/rotated/<object>"].set_property("position", position.tolist())
         return size
-
-    def _robot_animation(self, q: np.ndarray, t: np.ndarray) -> Any:
-        """A meshcat Animation of every visual geometry's placement, key frames at ``t`` [s]."""
-        import meshcat.animation
-
-        viz, model = self._viz, self.robot.model
-        data, geometry_data = model.createData(), pin.GeometryData(viz.visual_model)
-        objects = viz.visual_model.geometryObjects
-        nodes = [viz.getViewerNodeName(obj, pin.GeometryType.VISUAL) for obj in objects]
-        scales = [np.diag(np.r_[obj.meshScale, 1.0]) for obj in objects]
-        animation = meshcat.animation.Animation(default_framerate=FPS)
-        for q_k, t_k in zip(q, t, strict=True):
-            pin.forwardKinematics(model, data, q_k)
-            pin.updateGeometryPlacements(model, data, viz.visual_model, geometry_data)
-            frame = animation.at_frame(self._vis, float(t_k) * FPS)  # the viewer divides by FPS
-            for i, (node, scale) in enumerate(zip(nodes, scales, strict=True)):
-                frame[node].set_transform(geometry_data.oMg[i].homogeneous @ scale)
-        return animation
 
 
 def preview(
@@ -311,32 +294,6 @@ def preview(
     if html is not None:
         out.save_html(html)
     return out
-
-
-def _pose(position: ArrayLike, rotation: ArrayLike | None = None) -> np.ndarray:
-    """Homogeneous transform, shape (4, 4), from a position [m] and an optional rotation."""
-    pose = np.eye(4)
-    pose[:3, 3] = position
-    if rotation is not None:
-        pose[:3, :3] = rotation
-    return pose
-
-
-def _tube(points: np.ndarray, radius: float, sides: int = 8) -> tuple[np.ndarray, np.ndarray]:
-    """Vertices (n_points * sides, 3) [m] and triangles (2 (n_points - 1) sides, 3) of a tube."""
-    tangent = np.gradient(points, axis=0)
-    tangent /= np.maximum(np.linalg.norm(tangent, axis=1, keepdims=True), 1e-12)
-    helper = np.where(np.abs(tangent[:, 2:]) < 0.9, [[0.0, 0.0, 1.0]], [[1.0, 0.0, 0.0]])
-    normal = np.cross(tangent, helper)
-    normal /= np.maximum(np.linalg.norm(normal, axis=1, keepdims=True), 1e-12)
-    binormal = np.cross(tangent, normal)
-    angle = 2.0 * np.pi * np.arange(sides) / sides
-    ring = np.cos(angle)[:, None] * normal[:, None] + np.sin(angle)[:, None] * binormal[:, None]
-    vertices = (points[:, None] + radius * ring).reshape(-1, 3)
-    i, k = np.meshgrid(np.arange(len(points) - 1) * sides, np.arange(sides), indexing="ij")
-    a, b = i + k, i + (k + 1) % sides
-    faces = np.stack([a, b, b + sides, a, b + sides, a + sides], axis=-1).reshape(-1, 3)
-    return vertices.astype(np.float32), faces.astype(np.uint32)
 
 
 def _checked_trajectory(q: ArrayLike, t: ArrayLike, n_q: int) -> tuple[np.ndarray, np.ndarray]:

@@ -1,0 +1,24 @@
+"""SolverStats: what a numerical solver (IPOPT, OSQP, ...) reported about one solve."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+__all__ = ["SolverStats"]
+
+
+@dataclass(frozen=True)
+class SolverStats:
+    """What a solver reported.
+
+    Attributes:
+        status: The solver's own status string (IPOPT's ``return_status``, OSQP's ``status``).
+        iterations: Number of iterations.
+        solve_time: Wall time of the solve (problem construction excluded), in [s].
+        success: Whether the solver reported success.
+    """
+
+    status: str
+    iterations: int
+    solve_time: float
+    success: bool

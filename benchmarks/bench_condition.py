@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).parent))
-from _timing import NOISE_NOTE, median_seconds  # noqa: E402
+from _timing import NOISE_NOTE, interleaved_ratio  # noqa: E402
 
 from phasemp.datasets import reaching  # noqa: E402
 from phasemp.learning import JointViaPoint, ProMP  # noqa: E402
@@ -24,14 +24,8 @@ def main() -> None:
     model = ProMP().fit(demos, align=True)
     target, cov = np.array([0.1, 0.05]), np.eye(2) * 1e-6  # [m], [m^2]
     via = JointViaPoint(0.5, target, cov=cov)
-    repeats, number = 15, 200
-    ours = median_seconds(lambda: model.condition(via), repeats, number)
-    ours_built = median_seconds(
-        lambda: model.condition(JointViaPoint(0.5, target, cov=cov)), repeats, number
-    )
+    repeats, number = 31, 200
     print(f"# bench_condition: {NOISE_NOTE}")
-    print(f"phasemp ProMP.condition (via-point built once):   {ours * 1e6:8.1f} us")
-    print(f"phasemp ProMP.condition (via-point built per call): {ours_built * 1e6:6.1f} us")
     try:
         from movement_primitives.promp import ProMP as PeerProMP
     except ImportError:
@@ -39,13 +33,20 @@ def main() -> None:
         return
     peer = PeerProMP(n_dims=2, n_weights_per_dim=9)
     peer.from_weight_distribution(model.mean_w_, model.cov_w_)
-    theirs = median_seconds(
-        lambda: peer.condition_position(target, cov, t=0.5, t_max=1.0), repeats, number
+
+    def theirs() -> None:
+        peer.condition_position(target, cov, t=0.5, t_max=1.0)
+
+    ours, peer_s, ratio = interleaved_ratio(lambda: model.condition(via), theirs, repeats, number)
+    built, _, ratio_built = interleaved_ratio(
+        lambda: model.condition(JointViaPoint(0.5, target, cov=cov)), theirs, repeats, number
     )
-    print(f"movement_primitives 0.9.1 condition_position:     {theirs * 1e6:8.1f} us")
+    print(f"phasemp ProMP.condition, via-point built once:     {ours * 1e6:7.1f} us")
+    print(f"phasemp ProMP.condition, via-point built per call: {built * 1e6:7.1f} us")
+    print(f"movement_primitives 0.9.1 condition_position:      {peer_s * 1e6:7.1f} us")
     print(
-        f"ratio phasemp / movement_primitives: {ours / theirs:5.2f} (built once), "
-        f"{ours_built / theirs:5.2f} (built per call)   (target <= 1)"
+        f"ratio phasemp / movement_primitives (median of interleaved repeats): {ratio:5.2f} "
+        f"built once, {ratio_built:5.2f} built per call   (target <= 1)"
     )
 
 

@@ -48,6 +48,19 @@ class GaussianBasis:
         """
         return self.features_and_derivatives(phase, max_derivative=derivative)[derivative]
 
+    def features_at(self, phase: float) -> np.ndarray:
+        """Features at one phase in [0, 1] (a fast path for conditioning).
+
+        Args:
+            phase: A phase in [0, 1] (not checked: callers validate it).
+
+        Returns:
+            Phi, shape (n_basis,).
+        """
+        # Inside [0, 1] the largest bell is never small, so no shift against underflow.
+        b = np.exp((self.centers - phase) ** 2 * (-0.5 / self.width**2))
+        return b / b.sum()
+
     def features_and_derivatives(
         self, phase: ArrayLike, max_derivative: int = 2
     ) -> tuple[np.ndarray, ...]:

@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import ArrayLike
 from scipy import linalg
+from scipy.linalg import lapack
 
 from phasemp.datasets.demonstration import validate_demonstrations
 from phasemp.errors import InvalidParameterError, InvalidViaPointError, NotFittedError
@@ -432,37 +433,40 @@ class ProMP:
             InvalidViaPointError: A via-point that does not match the model.
         """
         self._check_fitted()
-        rows, targets, covs = [], [], []
-        for vp in stack_via_points(via_points):
+        items = stack_via_points(via_points)
+        nb, n_w = self.basis.n_basis, self.n_weights
+        blocks = []
+        for vp in items:
             dims = vp.dimensions(self.n_dims_)
             if vp.derivative == 0:
-                feats = self.basis.features(vp.phase)
+                feats = self.basis.features_at(vp.phase)
             else:
                 pd = vp.phase_velocity
                 if pd is None:
                     _, pdv, _ = self._phases([vp.phase], None, None)
                     pd = float(pdv[0])
-                feats = self.basis.features(vp.phase, derivative=1) * pd
-            nb = self.basis.n_basis
-            H = np.zeros((len(dims), self.n_weights))
-            for row, dim in enumerate(dims):
-                H[row, dim * nb : (dim + 1) * nb] = feats[0]
-            rows.append(H)
-            targets.append(vp.value)
-            covs.append(np.asarray(vp.cov))
-        R = np.zeros((sum(len(c) for c in covs),) * 2)
+                feats = self.basis.features(vp.phase, derivative=1)[0] * pd
+            H = np.zeros((len(dims), n_w))
+            rows = np.arange(len(dims))[:, None]
+            H[rows, np.asarray(dims)[:, None] * nb + np.arange(nb)] = feats
+            blocks.append((H, vp.value, np.asarray(vp.cov)))
+        if len(blocks) == 1:
+            return self._conditioned(*blocks[0])
+        R = np.zeros((sum(len(b[1]) for b in blocks),) * 2)
         start = 0
-        for c in covs:
-            R[start : start + len(c), start : start + len(c)] = c
-            start += len(c)
-        return self.condition_linear(np.vstack(rows), np.concatenate(targets), R)
+        for _, value, cov in blocks:
+            R[start : start + len(value), start : start + len(value)] = cov
+            start += len(value)
+        H_all = np.vstack([b[0] for b in blocks])
+        return self._conditioned(H_all, np.concatenate([b[1] for b in blocks]), R)
 
     def condition_linear(self, H: ArrayLike, target: ArrayLike, cov: ArrayLike) -> ProMP:
         """The model conditioned on a linear observation ``H w = target + noise(cov)``.
 
-        ``K = cov_w H^T (H cov_w H^T + cov)^-1``, ``mean = mean_w + K (target - H mean_w)`` and
-        the Joseph form ``(I - K H) cov_w (I - K H)^T + K cov K^T``, which is symmetric positive
-        semi-definite by construction.
+        With ``S = H cov_w H^T + cov = L L^T`` (Cholesky) and ``Z = L^-1 H cov_w``:
+        ``K = Z^T L^-1``, ``mean = mean_w + K (target - H mean_w)`` and
+        ``cov = cov_w - Z^T Z`` (Eq. 13 with the sign corrected: ``cov_w - K H cov_w``),
+        symmetric by construction.
 
         Args:
             H: Observation matrix, shape (m, n_weights).
@@ -471,6 +475,9 @@ class ProMP:
 
         Returns:
             A new ProMP; this one is unchanged.
+
+        Raises:
+            InvalidViaPointError: Wrong shapes, or an innovation covariance S that is singular.
         """
         self._check_fitted()
         H = np.atleast_2d(np.asarray(H, dtype=float))
@@ -482,22 +489,25 @@ class ProMP:
                 f"expected H ({m}, {self.n_weights}), target ({m},), cov ({m}, {m}); got "
                 f"{H.shape}, {target.shape}, {R.shape}"
             )
+        return self._conditioned(H, target, R)
+
+    def _conditioned(self, H: np.ndarray, target: np.ndarray, R: np.ndarray) -> ProMP:
+        """Linear-Gaussian conditioning on checked arrays (see :meth:`condition_linear`)."""
         HS = H @ self.cov_w_
         S = HS @ H.T + R
-        try:
-            # S = L L^T proves S positive definite; K = HS^T S^-1 = (L^-1 HS)^T L^-1.
-            L_inv = np.linalg.inv(np.linalg.cholesky(0.5 * (S + S.T)))
-        except np.linalg.LinAlgError:
+        # LAPACK directly: numpy's and scipy's wrappers cost more than the factorisation itself.
+        L, info = lapack.dpotrf(S, lower=1, clean=1)
+        if info == 0:
+            L_inv, info = lapack.dtrtri(L, lower=1)
+        if info != 0:
             raise InvalidViaPointError(
                 "the via-points' innovation covariance is singular: they constrain the same "
                 "thing twice with zero covariance"
-            ) from None
-        K = (L_inv @ HS).T @ L_inv
-        mean = self.mean_w_ + K @ (target - H @ self.mean_w_)
-        IKH = np.eye(self.n_weights) - K @ H
-        KR = K @ R
-        cov_new = IKH @ self.cov_w_ @ IKH.T + KR @ K.T
-        return self._replaced(mean, 0.5 * (cov_new + cov_new.T))
+            )
+        Z = L_inv @ HS
+        mean = self.mean_w_ + Z.T @ (L_inv @ (target - H @ self.mean_w_))
+        # numpy computes Z^T Z with a symmetric rank-k update: the result is exactly symmetric.
+        return self._replaced(mean, self.cov_w_ - Z.T @ Z)
 
     def with_weight_distribution(self, mean_w: ArrayLike, cov_w: ArrayLike) -> ProMP:
         """A copy of this model with another weight distribution (shapes as mean_w_, cov_w_)."""

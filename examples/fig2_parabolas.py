@@ -20,6 +20,7 @@ def run(out_dir: Path) -> dict[str, float]:
     out_dir.mkdir(parents=True, exist_ok=True)
     demos = parabolas(seed=0).train
     model = ProMP().fit(demos, align=True)
+    prior_spread = float(np.sqrt(np.trace(model.cov_w_) / model.n_weights))
     phase = np.linspace(0.0, 1.0, 101)
     rng = np.random.default_rng(0)
 
@@ -45,24 +46,34 @@ def run(out_dir: Path) -> dict[str, float]:
         spreads.append(float(np.sqrt(np.trace(post.cov_w_) / post.n_weights)))
     axes[2].set(title="(c) conditioned on start points", xlabel="x [m]")
 
-    # (d) two via-points unlikely to appear in one movement.
+    # (d) two via-points unlikely to appear in one movement. The default model keeps only the
+    # variability the 100 parabolas show (a vertical offset, nearly a single direction), so it
+    # cannot bend through both; generating such an outlier needs variance in directions never
+    # demonstrated, which shrinkage of cov_w towards the identity provides.
     vias = [JointViaPoint(0.3, [-0.4, 1.2], cov=1e-6), JointViaPoint(0.7, [0.4, -0.3], cov=1e-6)]
-    post = model.condition(vias)
+    rigid_miss = _miss(model.condition(vias), vias)
+    loose = ProMP(shrinkage="ledoit-wolf").fit(demos, align=True)
+    post = loose.condition(vias)
     for y in post.sample(20, phase, rng=rng):
         axes[3].plot(y[:, 0], y[:, 1], color="tab:blue", lw=0.6)
     for vp in vias:
         axes[3].plot(*vp.value, "k*", ms=10)
-    miss = max(float(np.linalg.norm(post.mean([vp.phase])[0] - vp.value)) for vp in vias)
-    axes[3].set(title="(d) conditioned on unlikely via-points", xlabel="x [m]")
+    axes[3].set(title="(d) unlikely via-points (Ledoit-Wolf cov_w)", xlabel="x [m]")
     fig.tight_layout()
     fig.savefig(out_dir / "fig2_parabolas.png", dpi=120)
     plt.close(fig)
-    prior_spread = float(np.sqrt(np.trace(model.cov_w_) / model.n_weights))
     return {
         "weight std prior [m]": prior_spread,
         "weight std after start point [m]": float(np.mean(spreads)),
-        "via-point miss (d) [m]": miss,
+        "via-point miss (d), default cov_w [m]": rigid_miss,
+        "via-point miss (d), Ledoit-Wolf cov_w [m]": _miss(post, vias),
+        "Ledoit-Wolf shrinkage intensity": loose.shrinkage_,
     }
+
+
+def _miss(model: ProMP, vias: list[JointViaPoint]) -> float:
+    """Largest distance of the conditioned mean from its via-points, in [m]."""
+    return max(float(np.linalg.norm(model.mean([vp.phase])[0] - vp.value)) for vp in vias)
 
 
 if __name__ == "__main__":

@@ -55,20 +55,19 @@ def run(out_dir: Path) -> dict[str, float]:
     fig.savefig(out_dir / "panda_hook_eigenvalues.png", dpi=120)
     plt.close(fig)
 
-    print(f"{'rank':>4} {'without [rad^2]':>16} {'with [rad^2]':>14} {'ratio':>7}")
-    for k, (a, b) in enumerate(zip(e_classic, e_aligned, strict=True), start=1):
-        print(f"{k:>4} {a:>16.4g} {b:>14.4g} {b / a:>7.3f}")
     all_smaller = bool(np.all(e_aligned < e_classic))
-    print(f"all eigenvalues smaller with alignment: {all_smaller}")
-    return {
-        "largest eigenvalue without alignment [rad^2]": float(e_classic[0]),
-        "largest eigenvalue with alignment [rad^2]": float(e_aligned[0]),
-        "largest ratio of eigenvalues, with / without": float(np.max(e_aligned / e_classic)),
+    numbers = {
         "trace of cov_w without alignment [rad^2]": float(np.trace(classic.cov_w_)),
         "trace of cov_w with alignment [rad^2]": float(np.trace(aligned.cov_w_)),
         "all eigenvalues smaller with alignment": float(all_smaller),
+        "largest ratio of eigenvalues, with / without": float(np.max(e_aligned / e_classic)),
     }
+    for k, (a, b) in enumerate(zip(e_classic, e_aligned, strict=True), start=1):
+        numbers[f"eigenvalue {k}: without alignment [rad^2]"] = float(a)
+        numbers[f"eigenvalue {k}: with alignment [rad^2]"] = float(b)
+    return numbers
 
 
 if __name__ == "__main__":
-    print(run(Path(sys.argv[1] if len(sys.argv) > 1 else "results")))
+    for key, value in run(Path(sys.argv[1] if len(sys.argv) > 1 else "results")).items():
+        print(f"{key}: {value:.4g}")

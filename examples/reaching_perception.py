@@ -28,7 +28,7 @@ def run(out_dir: Path) -> dict[str, float]:
     split = reaching(seed=0)
     library = MovementLibrary.fit({label: split.by_label(label) for label in split.labels})
     start = time.perf_counter()
-    estimator = PhaseEstimator(progress=True).fit(split.train, library)
+    estimator = PhaseEstimator().fit(split.train, library)
     numbers = {"training time [s]": time.perf_counter() - start}
     test = split.test
     # Reference phase of a test movement: its class model's profile aligned to the whole

@@ -1,25 +1,17 @@
 """Speed of forward kinematics and frame Jacobians on the Panda, single and batched calls."""
 
-import time
-from collections.abc import Callable
+import sys
+from pathlib import Path
 
-import numpy as np
 import pinocchio as pin
 
-from phasemp.robots import load_robot
+sys.path.insert(0, str(Path(__file__).parent))
+from _timing import median_seconds  # noqa: E402
+
+from phasemp.robots import load_robot  # noqa: E402
 
 REPEATS = 200
 N_BATCH = 100
-
-
-def median_seconds(call: Callable[[], object], repeats: int = REPEATS) -> float:
-    call()  # warm-up
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        call()
-        times.append(time.perf_counter() - start)
-    return float(np.median(times))
 
 
 def main() -> None:
@@ -59,7 +51,7 @@ def main() -> None:
     ]
     print(f"{'panda (n_q = 7), frame ' + robot.ee_frame:<52} {'total':>12} {'per config':>12}")
     for label, call, n in rows:
-        total = median_seconds(call)
+        total = median_seconds(call, REPEATS)
         print(f"{label:<52} {total * 1e6:>9.1f} us {total / n * 1e6:>9.2f} us")
 
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 __all__ = ["SolverStats"]
 
@@ -22,3 +23,11 @@ class SolverStats:
     iterations: int
     solve_time: float
     success: bool
+
+    @classmethod
+    def from_casadi(cls, solver: Any, solve_time: float) -> SolverStats:
+        """The statistics of a CasADi ``nlpsol`` solver's last solve (IPOPT's fields)."""
+        raw = solver.stats()
+        return cls(
+            str(raw["return_status"]), int(raw["iter_count"]), solve_time, bool(raw["success"])
+        )

@@ -137,11 +137,7 @@ def refine_task_space(
         ubg[-n_lim:] = np.tile(robot.upper_position_limits, key.grid)
     start = time.perf_counter()
     sol = solver(x0=x0, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg, p=_parameters(promp, vps, L))
-    elapsed = time.perf_counter() - start
-    raw = solver.stats()
-    stats = SolverStats(
-        str(raw["return_status"]), int(raw["iter_count"]), elapsed, bool(raw["success"])
-    )
+    stats = SolverStats.from_casadi(solver, time.perf_counter() - start)
     if not stats.success:
         raise SolverError(
             f"exact task-space refinement failed: IPOPT returned {stats.status} after "

@@ -205,11 +205,7 @@ def refine_timing(
         ubg=ubg,
         p=pl.pack(values),
     )
-    elapsed = time.perf_counter() - start
-    raw = solver.stats()
-    stats = SolverStats(
-        str(raw["return_status"]), int(raw["iter_count"]), elapsed, bool(raw["success"])
-    )
+    stats = SolverStats.from_casadi(solver, time.perf_counter() - start)
     if not stats.success:
         raise SolverError(
             f"no feasible timing found: IPOPT returned {stats.status} after {stats.iterations} "

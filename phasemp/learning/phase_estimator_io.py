@@ -2,14 +2,14 @@
 
 from __future__ import annotations
 
-import zipfile
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
 
-from phasemp.errors import InvalidParameterError, ModelFormatError
+from phasemp.errors import ModelFormatError
 from phasemp.learning.mlp import TrainingHistory
+from phasemp.learning.npz_files import load_npz_model
 
 if TYPE_CHECKING:
     from phasemp.learning.phase_estimator import PhaseEstimator
@@ -60,26 +60,7 @@ def load_phase_estimator(path: str | Path) -> PhaseEstimator:
         ModelFormatError: The file is missing, corrupted, incomplete, of another kind or of
             another format version.
     """
-    try:
-        with np.load(path, allow_pickle=False) as data:
-            arrays = {key: data[key] for key in data.files}
-    except FileNotFoundError:
-        raise ModelFormatError(
-            f"expected a PhaseEstimator file at {str(path)!r}, found none"
-        ) from None
-    except (OSError, ValueError, EOFError, zipfile.BadZipFile, KeyError) as err:
-        raise ModelFormatError(
-            f"expected a PhaseEstimator .npz file at {str(path)!r}, could not read it: {err}"
-        ) from None
-    try:
-        return _from_arrays(arrays)
-    except ModelFormatError:
-        raise
-    except (KeyError, ValueError, TypeError, IndexError, InvalidParameterError) as err:
-        raise ModelFormatError(
-            f"expected a complete PhaseEstimator file at {str(path)!r}, got an inconsistent one: "
-            f"{err!r}"
-        ) from None
+    return load_npz_model(path, "PhaseEstimator", _from_arrays)
 
 
 def _from_arrays(a: dict[str, np.ndarray]) -> PhaseEstimator:

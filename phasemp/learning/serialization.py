@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import zipfile
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -10,6 +9,7 @@ import numpy as np
 
 from phasemp.errors import ModelFormatError
 from phasemp.learning.alignment import AlignmentResult
+from phasemp.learning.npz_files import load_npz_model
 from phasemp.learning.phase import BetaPhase
 from phasemp.learning.phase_distribution import PhaseDistribution
 
@@ -103,23 +103,7 @@ def load_promp(path: str | Path) -> ProMP:
         ModelFormatError: The file is missing, corrupted, incomplete, of another kind or of
             another format version.
     """
-    try:
-        with np.load(path, allow_pickle=False) as data:
-            arrays = {key: data[key] for key in data.files}
-    except FileNotFoundError:
-        raise ModelFormatError(f"expected a ProMP file at {str(path)!r}, found none") from None
-    except (OSError, ValueError, EOFError, zipfile.BadZipFile, KeyError) as err:
-        raise ModelFormatError(
-            f"expected a ProMP .npz file at {str(path)!r}, could not read it: {err}"
-        ) from None
-    try:
-        return _from_arrays(arrays)
-    except ModelFormatError:
-        raise
-    except (KeyError, ValueError, TypeError, IndexError) as err:
-        raise ModelFormatError(
-            f"expected a complete ProMP file at {str(path)!r}, got an inconsistent one: {err!r}"
-        ) from None
+    return load_npz_model(path, "ProMP", _from_arrays)
 
 
 def _from_arrays(a: dict[str, np.ndarray]) -> ProMP:

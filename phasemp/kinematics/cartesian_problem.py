@@ -14,17 +14,14 @@ from __future__ import annotations
 
 import math
 import weakref
-from typing import TYPE_CHECKING
 
 import numpy as np
 import pinocchio as pin
 from scipy import linalg
 
+from phasemp.kinematics.cartesian_via_point import CartesianViaPoint
 from phasemp.kinematics.robot import RobotModel
 from phasemp.learning.promp import ProMP
-
-if TYPE_CHECKING:
-    from phasemp.generation.via_points import CartesianViaPoint
 
 __all__ = ["CartesianProblem", "Linearisation"]
 

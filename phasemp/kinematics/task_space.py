@@ -21,17 +21,14 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
 
 import numpy as np
 
 from phasemp.errors import InvalidParameterError, InvalidViaPointError, UnreachableTargetError
 from phasemp.kinematics.cartesian_problem import CartesianProblem, Linearisation
+from phasemp.kinematics.cartesian_via_point import CartesianViaPoint
 from phasemp.kinematics.robot import RobotModel
 from phasemp.learning.promp import ProMP
-
-if TYPE_CHECKING:
-    from phasemp.generation.via_points import CartesianViaPoint
 
 __all__ = ["TaskSpaceReport", "condition_on_cartesian"]
 
@@ -216,8 +213,6 @@ def _bounded_update(
 def _checked_inputs(
     promp: ProMP, robot: RobotModel, via_points: object, max_iter: int, tol: tuple[float, float]
 ) -> list[CartesianViaPoint]:
-    from phasemp.generation.via_points import CartesianViaPoint
-
     _ = promp.n_weights  # raises NotFittedError for a model not fitted yet
     if promp.n_dims_ != robot.n_q:
         raise InvalidParameterError(

@@ -4,9 +4,12 @@ For class k and grid phase j the density of one sample is
 ``N(y; Psi_j mean_w_k, Psi_j cov_w_k Psi_j^T + cov_y_k)``. Its mean and the inverse of the
 Cholesky factor of its covariance depend only on the grid, so they are computed once, and a batch
 of samples is evaluated for every class and phase with a handful of elementwise array operations
-(no Python loop over samples, classes or phases). Missing dimensions (NaN) are marginalised: the
-density of the observed dimensions is their marginal Gaussian, whose factors are computed once per
-pattern of observed dimensions; a sample with nothing observed has log-density 0.
+(no Python loop over samples, classes or phases). At a phase of its own per sample (Eq. 11) the
+moments come from the weight distributions laid out per pair of dimensions (one feature evaluation
+per basis), and the Cholesky factor from explicit formulas when there are few dimensions. Missing
+dimensions (NaN) are marginalised: the density of the observed dimensions is their marginal
+Gaussian, whose factors are computed once per pattern of observed dimensions; a sample with
+nothing observed has log-density 0.
 
 Every operation is elementwise per sample, so a batch of samples and the same samples one at a
 time give the same numbers (the streaming recogniser relies on this).
@@ -25,6 +28,11 @@ from phasemp.learning.promp import ProMP
 __all__ = ["ObservationModel", "logsumexp"]
 
 _LOG_2PI = float(np.log(2.0 * np.pi))
+_EXPLICIT_DIMS = 4  # most observed dimensions factorised by explicit formulas
+# In a sum of exp(x - max x), terms below exp(-700) ~ 1e-304 vanish beside the largest, exp(0) =
+# 1: raising them to it leaves the sum's bits as they are, and spares exp its slow path (an
+# argument below about -708, whose result is subnormal or zero, costs 10 to 100 times more).
+_EXP_FLOOR = -700.0
 
 
 def logsumexp(x: np.ndarray, axis: int = 0) -> np.ndarray:
@@ -50,17 +58,65 @@ class _Factors:
 
 @dataclass(frozen=True)
 class _BasisGroup:
-    """Classes that share a basis.
+    """Classes that share a basis, laid out for :meth:`ObservationModel._moments_at`.
 
-    ``classes`` (k_g,) their indices, ``mean_w`` (k_g, d, nb), ``blocks`` the cov_w blocks
-    (k_g, d, nb, d, nb), ``cov_y`` (k_g, d, d).
+    ``classes`` (k_g,) their indices; ``scale`` ``-1 / (2 width^2)``; ``mean_w`` (d, 1, k_g, nb);
+    ``blocks`` the cov_w blocks of the lower-triangle pairs of dimensions (see :func:`_pair`),
+    (n_pairs, 1, k_g, nb, nb); ``cov_y`` those entries of cov_y, (n_pairs, 1, k_g).
     """
 
     basis: GaussianBasis
+    scale: float
     classes: np.ndarray
     mean_w: np.ndarray
     blocks: np.ndarray
     cov_y: np.ndarray
+
+
+def _pair(i: int, j: int) -> int:
+    """Index of the entry (i, j), i >= j, of a lower triangle stored row after row."""
+    return i * (i + 1) // 2 + j
+
+
+def _log_normal(resid: np.ndarray, cov: np.ndarray, dims: Sequence[int]) -> np.ndarray:
+    """``log N(resid; 0, cov)`` of the dimensions ``dims`` (increasing), elementwise per batch.
+
+    Args:
+        resid: Residuals, shape (n_dims, *batch).
+        cov: Lower-triangle pairs of the covariances (see :func:`_pair`), (n_pairs, *batch).
+        dims: The dimensions to use (the marginal over them).
+
+    Returns:
+        shape (*batch).
+
+    Up to ``_EXPLICIT_DIMS`` dimensions the Cholesky factor and the whitened residual come from
+    explicit formulas (a handful of elementwise operations, far cheaper than LAPACK's call
+    overhead for small matrices); above, from batched LAPACK.
+    """
+    m = len(dims)
+    if m > _EXPLICIT_DIMS:
+        full = cov[[[_pair(max(a, b), min(a, b)) for b in dims] for a in dims]]
+        factor = np.linalg.cholesky(np.moveaxis(full, (0, 1), (-2, -1)))
+        white = np.linalg.solve(factor, np.moveaxis(resid[dims], 0, -1)[..., None])[..., 0]
+        log_det = np.log(np.diagonal(factor, axis1=-2, axis2=-1)).sum(axis=-1)
+        quad = np.add.reduce(white * white, axis=-1)
+        return np.asarray(-0.5 * quad - log_det - 0.5 * m * _LOG_2PI)
+    chol: dict[tuple[int, int], np.ndarray] = {}  # Cholesky-Banachiewicz, row after row
+    z: list[np.ndarray] = []  # chol^-1 resid, by forward substitution
+    for i in range(m):
+        for j in range(i + 1):
+            s = cov[_pair(dims[i], dims[j])]
+            for k in range(j):
+                s = s - chol[i, k] * chol[j, k]
+            chol[i, j] = np.sqrt(s) if i == j else s / chol[j, j]
+        s = resid[dims[i]]
+        for k in range(i):
+            s = s - chol[i, k] * z[k]
+        z.append(s / chol[i, i])
+    quad, log_det = z[0] * z[0], np.log(chol[0, 0])
+    for i in range(1, m):
+        quad, log_det = quad + z[i] * z[i], log_det + np.log(chol[i, i])
+    return np.asarray(-0.5 * quad - log_det - 0.5 * m * _LOG_2PI)
 
 
 def _factors(obs: np.ndarray, mean: np.ndarray, cov: np.ndarray) -> _Factors:
@@ -98,13 +154,13 @@ class ObservationModel:
         models: Fitted ProMPs with the same ``n_dims_``, one per class.
         phase_grid: Increasing phases, shape (n_phase,), in [0, 1].
         class_grids: Other phases per class for the grid densities, shape (n_classes,
-            n_phase), in [0, 1]; ``None`` uses ``phase_grid`` for every class. The phase prior
-            always uses ``phase_grid``.
+            n_grid), in [0, 1]; ``None`` uses ``phase_grid`` for every class (n_grid =
+            n_phase). The phase prior always uses ``phase_grid``.
 
     Attributes:
         phase_grid: shape (n_phase,).
-        means: ``Psi_j mean_w``, shape (n_classes, n_phase, n_dims).
-        covs: ``Psi_j cov_w Psi_j^T + cov_y``, shape (n_classes, n_phase, n_dims, n_dims).
+        means: ``Psi_j mean_w``, shape (n_classes, n_grid, n_dims).
+        covs: ``Psi_j cov_w Psi_j^T + cov_y``, shape (n_classes, n_grid, n_dims, n_dims).
         chol: Lower Cholesky factors of ``covs``, same shape.
     """
 
@@ -129,11 +185,13 @@ class ObservationModel:
         self._covs_jk = np.moveaxis(self.covs, 0, 1)[:, None]
         self._grid_cache: dict[bytes, _Factors] = {}
         self._all = np.ones(self.n_dims, dtype=bool)
+        self._pairs = [(i, j) for i in range(self.n_dims) for j in range(i + 1)]
         self._groups = self._basis_groups()
         cell = np.gradient(self.phase_grid)
         cell[0] = 0.5 * (self.phase_grid[1] - self.phase_grid[0])
         cell[-1] = 0.5 * (self.phase_grid[-1] - self.phase_grid[-2])
         self._log_cell = np.log(cell)[:, None, None]
+        self._grid_3d = self.phase_grid[:, None, None]
         dists = [m.phase_distribution_ for m in self.models]
         # Mean and deviation interpolated in one call: mean + 1j * std.
         self._prior_grids = [(d.t_grid, d.mean_grid + 1j * d.std_grid) for d in dists]
@@ -157,51 +215,65 @@ class ObservationModel:
             any_missing: False promises that y has no NaN (skips the search for patterns).
 
         Returns:
-            shape (n_phase, n_steps, n_classes); 0 for a sample with nothing observed.
+            shape (n_grid, n_steps, n_classes); 0 for a sample with nothing observed.
         """
         if not any_missing:
             f = self._grid_factors(self._all)
             return _log_density([y[None, :, b, None] for b in range(self.n_dims)], f)
-        out = np.zeros((len(self.phase_grid), len(y), self.n_classes))
+        out = np.zeros((self.means.shape[1], len(y), self.n_classes))
         for obs, rows in _patterns(y):
             f = self._grid_factors(obs)
             out[:, rows] = _log_density([y[None, rows, b, None] for b in np.flatnonzero(obs)], f)
         return out
 
-    def log_density_at(self, phase: np.ndarray, y: np.ndarray) -> np.ndarray:
+    def log_density_at(
+        self, phase: np.ndarray, y: np.ndarray, any_missing: bool = True
+    ) -> np.ndarray:
         """Log-density of each sample under each class at its own phase (Eq. 11).
 
         Args:
             phase: One phase per sample, shape (n_steps,), in [0, 1].
             y: Samples, shape (n_steps, n_dims); NaN marks a missing value.
+            any_missing: False promises that y has no NaN (skips the search for patterns).
 
         Returns:
             shape (n_steps, n_classes); 0 for a sample with nothing observed.
         """
         mean, cov = self._moments_at(phase)
+        resid = y.T[:, :, None] - mean  # (n_dims, n, K)
+        if not any_missing:
+            return _log_normal(resid, cov, range(self.n_dims))
         out = np.zeros((len(y), self.n_classes))
         for obs, rows in _patterns(y):
-            f = _factors(obs, mean[rows], cov[rows])
-            out[rows] = _log_density([y[rows, b, None] for b in np.flatnonzero(obs)], f)
+            out[rows] = _log_normal(resid[:, rows], cov[:, rows], np.flatnonzero(obs).tolist())
         return out
 
     def _moments_at(self, phase: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Means (n, K, d) and covariances (n, K, d, d) of a sample at each phase.
+        """Means (n_dims, n, K) and covariance pairs (n_pairs, n, K) of a sample at each phase.
 
-        Classes with the same basis share one feature evaluation. Written with elementwise
-        products and sums over the last axis (no BLAS), so each row is computed the same way
-        however many rows there are.
+        The pairs are the lower triangle ``(i, j)``, ``i >= j``, in row order (see
+        :func:`_pair`). Classes with the same basis share one feature evaluation. Written with
+        elementwise products and sums over the last axis (no BLAS), so each row is computed the
+        same way however many rows there are.
         """
-        n, k, d = len(phase), self.n_classes, self.n_dims
-        mean, cov = np.empty((n, k, d)), np.empty((n, k, d, d))
+        if len(self._groups) == 1:
+            return self._group_moments(self._groups[0], phase)
+        n, k = len(phase), self.n_classes
+        mean, cov = np.empty((self.n_dims, n, k)), np.empty((len(self._pairs), n, k))
         for g in self._groups:
-            f = g.basis.features(phase)  # (n, nb)
-            m = (f[:, None, None, :] * g.mean_w).sum(axis=-1)  # (n, k_g, d)
-            half = (f[:, None, None, None, None, :] * g.blocks).sum(axis=-1)  # (n, k_g, d, nb, d)
-            c = (np.swapaxes(half, -1, -2) * f[:, None, None, None, :]).sum(axis=-1)
-            mean[:, g.classes] = m
-            cov[:, g.classes] = 0.5 * (c + np.swapaxes(c, -1, -2)) + g.cov_y
+            mean[:, :, g.classes], cov[:, :, g.classes] = self._group_moments(g, phase)
         return mean, cov
+
+    @staticmethod
+    def _group_moments(g: _BasisGroup, phase: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`_moments_at` of the classes of one group, (d, n, k_g) and (n_pairs, n, k_g)."""
+        # Phi (Eq. 2), shape (1, n, 1, nb); each row's largest exponent shifted to 0.
+        e = (g.basis.centers - phase[:, None]) ** 2 * g.scale
+        b = np.exp(e - np.maximum.reduce(e, axis=1, keepdims=True))
+        f = (b / np.add.reduce(b, axis=1, keepdims=True))[None, :, None, :]
+        mean = np.add.reduce(g.mean_w * f, axis=-1)
+        half = np.add.reduce(g.blocks * f[..., None, :], axis=-1)  # (n_pairs, n, k_g, nb)
+        return mean, np.add.reduce(half * f, axis=-1) + g.cov_y
 
     def _basis_groups(self) -> list[_BasisGroup]:
         """Classes grouped by basis, with their weight distributions stacked."""
@@ -209,16 +281,21 @@ class ObservationModel:
         for i, m in enumerate(self.models):
             keys.setdefault((m.basis.n_basis, m.basis.width), []).append(i)
         d = self.n_dims
+        rows, cols = np.array(self._pairs).T
         groups = []
-        for (nb, _), idx in keys.items():
+        for (nb, width), idx in keys.items():
             ms = [self.models[i] for i in idx]
+            mean_w = np.stack([m.mean_w_.reshape(d, nb) for m in ms], axis=1)  # (d, k_g, nb)
+            blocks = np.stack([m.cov_w_.reshape(d, nb, d, nb)[rows, :, cols] for m in ms], 1)
+            cov_y = np.stack([m.cov_y_[rows, cols] for m in ms], axis=1)  # (n_pairs, k_g)
             groups.append(
                 _BasisGroup(
                     basis=ms[0].basis,
+                    scale=-0.5 / width**2,
                     classes=np.array(idx),
-                    mean_w=np.stack([m.mean_w_.reshape(d, nb) for m in ms]),
-                    blocks=np.stack([m.cov_w_.reshape(d, nb, d, nb) for m in ms]),
-                    cov_y=np.stack([m.cov_y_ for m in ms]),
+                    mean_w=np.ascontiguousarray(mean_w[:, None]),
+                    blocks=np.ascontiguousarray(blocks[:, None]),
+                    cov_y=np.ascontiguousarray(cov_y[:, None]),
                 )
             )
         return groups
@@ -236,12 +313,14 @@ class ObservationModel:
             The unnormalised log-weights, shape (n_phase, n_steps, n_classes), and their
             log-sum over the grid, shape (n_steps, n_classes).
         """
-        grid = self.phase_grid
-        moments = np.stack([np.interp(t, tg, mg) for tg, mg in self._prior_grids], axis=1)
-        mu, isd = moments.real, np.sqrt(0.5) / moments.imag
-        lp = -(((grid[:, None, None] - mu) * isd) ** 2) + self._log_cell
+        moments = np.empty((len(t), self.n_classes), dtype=complex)
+        for k, (tg, mg) in enumerate(self._prior_grids):
+            moments[:, k] = np.interp(t, tg, mg)
+        isd = np.sqrt(0.5) / moments.imag
+        lp = self._log_cell - ((self._grid_3d - moments.real) * isd) ** 2
         top = np.maximum.reduce(lp, axis=0)
-        log_norm = np.log(np.add.reduce(np.exp(lp - top), axis=0)) + top
+        terms = np.exp(np.maximum(lp - top, _EXP_FLOOR))
+        log_norm = np.log(np.add.reduce(terms, axis=0)) + top
         return lp, log_norm
 
     def log_phase_prior(self, t: np.ndarray) -> np.ndarray:

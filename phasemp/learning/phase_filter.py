@@ -40,6 +40,7 @@ __all__ = ["PhaseFilter"]
 
 _TINY = 1e-300  # probability of a state the chain cannot reach
 _LOW, _HIGH = 0.1, 0.9  # phases at which profiles of another shape are matched
+_EXP_FLOOR = -700.0  # raised to in a log-sum-exp: changes no bit (see observation_model)
 
 
 def _spread(values: np.ndarray, grid: np.ndarray) -> np.ndarray:
@@ -67,7 +68,8 @@ class PhaseFilter:
     Attributes:
         s_grid: Normalised-time grid, shape (n_states,).
         class_phases: Phase of each state per class, ``I_{a,b}(s_grid)``, (n_classes, n_states).
-        emission: Densities on those phases.
+        emission: Densities of a sample in each state: on the phases 0 (waiting) and
+            ``class_phases``, (n_classes, n_states + 1).
     """
 
     def __init__(
@@ -81,7 +83,9 @@ class PhaseFilter:
         self.resolution = float(resolution)
         shapes = np.array([m.shape_ for m in models], dtype=float)  # (K, 2)
         self.class_phases = special.betainc(shapes[:, :1], shapes[:, 1:], self.s_grid)
-        self.emission = ObservationModel(models, phase_grid, class_grids=self.class_phases)
+        # The phase of each state, the waiting state's (first) being 0.
+        phases = np.concatenate([np.zeros((len(models), 1)), self.class_phases], axis=1)
+        self.emission = ObservationModel(models, phase_grid, class_grids=phases)
         pairs = [_onsets_and_rates(m) for m in models]
         self._onsets = [onsets for onsets, _ in pairs]
         self._rates = [rates for _, rates in pairs]
@@ -96,14 +100,16 @@ class PhaseFilter:
         )
         self._scale = 1.0 / np.array(self._bandwidth)[:, None]
         self._survival: dict[float, np.ndarray] = {}  # by time: streams repeat their times
-        # Mass of each state on the library's phase grid; the waiting state is at phase 0.
-        phases = np.concatenate([np.zeros((len(models), 1)), self.class_phases], axis=1)
         grid = np.asarray(phase_grid, dtype=float)
         self._n_phase = len(grid)
-        self._grid_lo = np.clip(np.searchsorted(grid, phases, side="right") - 1, 0, len(grid) - 2)
-        lo_phase, hi_phase = grid[self._grid_lo], grid[self._grid_lo + 1]
-        self._grid_frac = np.clip((phases - lo_phase) / (hi_phase - lo_phase), 0.0, 1.0)
-        self._moves: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+        # Mass of each state on the library's phase grid: its two neighbours on the grid and
+        # their shares, (n_classes, 2, S) (the lower neighbour first).
+        lo = np.clip(np.searchsorted(grid, phases, side="right") - 1, 0, len(grid) - 2)
+        frac = np.clip((phases - grid[lo]) / (grid[lo + 1] - grid[lo]), 0.0, 1.0)
+        self._grid_cells = np.stack([lo, lo + 1], axis=1)
+        self._grid_shares = np.stack([1.0 - frac, frac], axis=1)
+        self._grid_index = (0, np.empty(0, dtype=np.intp))  # bincount index of the last n_steps
+        self._moves: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = {}
         self._priors: dict[float, np.ndarray] = {}
 
     @property
@@ -134,10 +140,17 @@ class PhaseFilter:
             summing to 1 and zero below the diagonal; and the landing distribution of a movement
             that starts during the step, shape (n_classes, n_states).
         """
-        return self._moves_and_band(dt)[:2]
+        trans, land, _, _ = self._moves_and_band(dt)
+        return trans, land
 
-    def _moves_and_band(self, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """:meth:`moves` and the band of T: ``band[k, j, b] = T[k, j, j + b]``, (K, S, B)."""
+    def _moves_and_band(self, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`moves`, the band of T over all the states, and the landing's nonzero head.
+
+        ``band[b].reshape(K, S + 1)[k, 1 + j] = T[k, j, j + b]``, shape (B, K * (S + 1)); zero
+        in the waiting state's column and past the end of each row, so that
+        :func:`_banded_product` of the flattened states never mixes two classes. The head is
+        the landing's first columns, up to its last nonzero one.
+        """
         key = max(int(round(dt / self.resolution)), 0)
         if key not in self._moves:
             step = key * self.resolution
@@ -147,10 +160,11 @@ class PhaseFilter:
             n = len(s)
             offsets = np.arange(n)[None, :] - np.arange(n)[:, None]  # l - j
             width = int(offsets[np.any(trans > 0, axis=0)].max()) + 1
-            band = np.zeros((len(trans), n, width))
+            band = np.zeros((width, len(trans), n + 1))
             for b in range(width):
-                band[:, : n - b, b] = np.diagonal(trans, offset=b, axis1=1, axis2=2)
-            self._moves[key] = (trans, land, band)
+                band[b, :, 1 : n + 1 - b] = np.diagonal(trans, offset=b, axis1=1, axis2=2)
+            head = land[:, : int(np.flatnonzero(land.any(axis=0))[-1]) + 1]
+            self._moves[key] = (trans, land, band.reshape(width, -1), head)
         return self._moves[key]
 
     def log_prior(self, t: float) -> np.ndarray:
@@ -174,8 +188,7 @@ class PhaseFilter:
 
     def log_density(self, y: np.ndarray, any_missing: bool) -> np.ndarray:
         """Log-density of each sample in each state, shape (n_steps, n_classes, S)."""
-        ld = self.emission.log_density_grid(y, any_missing).transpose(1, 2, 0)
-        return np.concatenate([ld[:, :, :1], ld], axis=2)
+        return self.emission.log_density_grid(y, any_missing).transpose(1, 2, 0)
 
     def step(
         self,
@@ -202,29 +215,33 @@ class PhaseFilter:
         if log_alpha is None or t_prev is None:
             log_pred = self.log_prior(t)
         else:
-            _, land, band = self._moves_and_band(t - t_prev)
-            before = self._log_survival(t_prev)
-            hazard = -np.expm1(self._log_survival(t) - before)
-            hazard = np.clip(hazard, 0.0, 1.0)[:, None]
-            top = log_alpha.max(axis=1, keepdims=True)
-            a = np.exp(log_alpha - top)
-            pred = np.empty_like(a)
-            pred[:, :1] = a[:, :1] * (1.0 - hazard)
-            # The banded product a[:, 1:] @ T, elementwise (no BLAS: threaded BLAS crawls on a
-            # loaded machine, and elementwise sums give the same bits for any batch size).
-            moving = a[:, 1:]
-            moved = moving * band[:, :, 0]
-            for b in range(1, band.shape[2]):
-                moved[:, b:] += moving[:, :-b] * band[:, :-b, b]
-            pred[:, 1:] = moved + a[:, :1] * hazard * land
-            log_pred = np.log(np.maximum(pred, _TINY)) + top
+            log_pred = self._log_predicted(log_alpha, t_prev, t)
         joint = log_pred + log_density
-        top = joint.max(axis=1, keepdims=True)
-        increment = np.log(np.exp(joint - top).sum(axis=1)) + top[:, 0]
+        top = np.maximum.reduce(joint, axis=1, keepdims=True)
+        terms = np.exp(np.maximum(joint - top, _EXP_FLOOR))
+        increment = np.log(np.add.reduce(terms, axis=1)) + top[:, 0]
         posterior = joint - increment[:, None]
         if missing:
             increment = np.zeros_like(increment)
         return posterior, increment
+
+    def _log_predicted(self, log_alpha: np.ndarray, t_prev: float, t: float) -> np.ndarray:
+        """Log-probability of each state at t given the posterior at t_prev, (n_classes, S)."""
+        _, _, band, land = self._moves_and_band(t - t_prev)
+        hazard = -np.expm1(self._log_survival(t) - self._log_survival(t_prev))
+        hazard = np.minimum(np.maximum(hazard, 0.0), 1.0)[:, None]  # np.clip, minus its wrapper
+        top = np.maximum.reduce(log_alpha, axis=1, keepdims=True)
+        a = np.exp(log_alpha - top)
+        # The moving states' a[:, 1:] @ T (the band is 0 in the waiting state's column),
+        # elementwise (no BLAS: threaded BLAS crawls on a loaded machine, and elementwise sums
+        # give the same bits for any batch size).
+        pred = _banded_product(a.reshape(-1), band).reshape(a.shape)
+        np.multiply(a[:, :1], 1.0 - hazard, out=pred[:, :1])
+        pred[:, 1 : 1 + land.shape[1]] += a[:, :1] * hazard * land  # the rest of it is 0
+        np.maximum(pred, _TINY, out=pred)
+        np.log(pred, out=pred)
+        pred += top
+        return pred
 
     def on_phase_grid(self, log_alpha: np.ndarray) -> np.ndarray:
         """Posteriors over the states as posteriors over the library's phase grid.
@@ -235,14 +252,43 @@ class PhaseFilter:
         Returns:
             Posteriors on the phase grid, shape (n_phase, n_steps, n_classes).
         """
-        alpha = np.exp(log_alpha)  # (n, K, S)
-        n, k, _ = alpha.shape
-        j = self._n_phase
-        base = (np.arange(n * k) * j).reshape(n, k, 1)
-        index = np.concatenate([base + self._grid_lo, base + self._grid_lo + 1], axis=2)
-        weight = np.concatenate([alpha * (1.0 - self._grid_frac), alpha * self._grid_frac], 2)
-        out = np.bincount(index.ravel(), weight.ravel(), minlength=n * k * j)
-        return np.asarray(out.reshape(n, k, j).transpose(2, 0, 1))
+        n, k, _ = log_alpha.shape
+        weight = np.exp(log_alpha)[:, :, None, :] * self._grid_shares  # (n, K, 2, S)
+        cached_n, index = self._grid_index
+        if cached_n != n:
+            base = (np.arange(n * k) * self._n_phase).reshape(n, k, 1, 1)
+            index = (base + self._grid_cells).ravel()
+            self._grid_index = (n, index)
+        out = np.bincount(index, weight.ravel(), minlength=n * k * self._n_phase)
+        return np.asarray(out.reshape(n, k, self._n_phase).transpose(2, 0, 1))
+
+
+def _banded_product(x: np.ndarray, band: np.ndarray) -> np.ndarray:
+    """``out[i] = sum_b x[i - b] band[b, i - b]``, summed in the order of b.
+
+    The product of x with the matrix whose b-th superdiagonal is ``band[b]`` (terms from before
+    the start of x count as 0).
+
+    Args:
+        x: shape (n,).
+        band: shape (n_band, n).
+
+    Returns:
+        shape (n,).
+    """
+    width, n = band.shape
+    pad = width - 1
+    terms = np.zeros((width, n + pad))
+    np.multiply(x, band, out=terms[:, pad:])
+    # A view whose row stride is one element less than the buffer's: its row b is the
+    # buffer's row b shifted right by b, zeros (the padding) shifted in.
+    shifted = np.ndarray(
+        (width, n),
+        buffer=terms,
+        offset=pad * terms.itemsize,
+        strides=((n + pad - 1) * terms.itemsize, terms.itemsize),
+    )
+    return np.add.reduce(shifted, axis=0)
 
 
 def _onsets_and_rates(model: ProMP) -> tuple[np.ndarray, np.ndarray]:

@@ -68,6 +68,8 @@ class RecognitionStream:
         self._t_hist: list[np.ndarray] = []  # kept only for a phase estimator
         self._y_hist: list[np.ndarray] = []
         self._last: tuple[np.ndarray, ...] | None = None
+        self._sample_shape = (library.n_dims,)
+        self._grid_column = library.phase_grid[:, None]
 
     @property
     def labels(self) -> tuple[str, ...]:
@@ -82,7 +84,18 @@ class RecognitionStream:
     @property
     def last(self) -> RecognitionResult | None:
         """The posteriors after the latest sample (None before any)."""
-        return None if self._last is None else self._result(*(a[-1:] for a in self._last))
+        if self._last is None:
+            return None
+        t, cum, phase_k, post, mixed, phase_map, phase_mean = self._last
+        return self._result(  # phase_k and mixed are laid out grid first
+            t[-1:],
+            cum[-1:],
+            phase_k[:, -1:],
+            post[-1:],
+            mixed[:, -1:],
+            phase_map[-1:],
+            phase_mean[-1:],
+        )
 
     def update(self, t: float, y: ArrayLike, phase: float | None = None) -> StreamUpdate:
         """Take in one sample.
@@ -96,7 +109,7 @@ class RecognitionStream:
             The class posterior, shape (n_classes,), and the phase MAP and mean of the sample.
         """
         y_arr = np.asarray(y, dtype=float)
-        if y_arr.shape != (self.library.n_dims,):
+        if y_arr.shape != self._sample_shape:
             raise InvalidDemonstrationError(
                 f"expected one sample y of shape ({self.library.n_dims},), got shape {y_arr.shape}"
             )
@@ -107,9 +120,10 @@ class RecognitionStream:
             raise InvalidDemonstrationError(
                 f"expected a time after the previous sample's t = {self._t_last}, got {t_f}"
             )
-        if np.isinf(y_arr).any():
+        values = y_arr.tolist()
+        if math.inf in values or -math.inf in values:
             raise InvalidDemonstrationError(
-                f"expected finite y (NaN for a missing value), got {y_arr.tolist()}"
+                f"expected finite y (NaN for a missing value), got {values}"
             )
         est = None if phase is None else np.array([float(phase)])
         out = self._step(np.array([t_f]), y_arr[None, :], est)
@@ -140,8 +154,8 @@ class RecognitionStream:
     def _step(self, t: np.ndarray, y: np.ndarray, est: np.ndarray | None) -> tuple[np.ndarray, ...]:
         """The shared per-sample code of update and extend (inputs checked)."""
         missing = np.isnan(y)
-        any_missing = bool(missing.any())
-        none_seen = missing.all(axis=1) if any_missing else None
+        any_missing = bool(np.logical_or.reduce(missing, axis=None))
+        none_seen = np.logical_and.reduce(missing, axis=1) if any_missing else None
         est = self._estimates(t, y, est)
         if self.method == "filter":
             inc, phase_k = self._filter_terms(t, y, none_seen)
@@ -161,17 +175,25 @@ class RecognitionStream:
     def _independent_terms(
         self, t: np.ndarray, y: np.ndarray, est: np.ndarray | None, any_missing: bool
     ) -> tuple[np.ndarray, np.ndarray]:
-        """Eq. 9 (integral over p(phase | t)) or Eq. 11 (at the estimated phase) per sample."""
-        obs = self.library.observation_model
-        at = None if est is None else np.isfinite(est)
-        if at is None or not at.any():
+        """Eq. 9 (integral over p(phase | t)) or Eq. 11 (at the estimated phase) per sample.
+
+        With a finite estimate for every sample the phase posteriors are the same for every
+        class, and are returned once: shape (n_phase, n_steps, 1).
+        """
+        if est is None:
             return self._integral(t, y, any_missing)
-        inc = np.zeros((len(t), obs.n_classes))
-        phase_k = np.zeros((len(obs.phase_grid), len(t), obs.n_classes))
-        if not at.all():
-            inc[~at], phase_k[:, ~at] = self._integral(t[~at], y[~at], any_missing)
-        p = np.clip(est[at], 0.0, 1.0)  # type: ignore[index]
-        inc[at] = obs.log_density_at(p, y[at])
+        obs = self.library.observation_model
+        at = np.isfinite(est)
+        if np.logical_and.reduce(at):
+            p = _clip(est, 0.0, 1.0)
+            return obs.log_density_at(p, y, any_missing), _point_mass(p, obs.phase_grid)[..., None]
+        if not np.logical_or.reduce(at):
+            return self._integral(t, y, any_missing)
+        inc = np.empty((len(t), obs.n_classes))
+        phase_k = np.empty((len(obs.phase_grid), len(t), obs.n_classes))
+        inc[~at], phase_k[:, ~at] = self._integral(t[~at], y[~at], any_missing)
+        p = _clip(est[at], 0.0, 1.0)
+        inc[at] = obs.log_density_at(p, y[at], any_missing)
         phase_k[:, at] = _point_mass(p, obs.phase_grid)[..., None]
         return inc, phase_k
 
@@ -195,9 +217,8 @@ class RecognitionStream:
         inc = np.empty((len(t), filt.n_classes))
         log_alpha = np.empty(density.shape)
         t_prev = self._t_last
-        for n in range(len(t)):
+        for n, t_n in enumerate(t.tolist()):
             gone = none_seen is not None and bool(none_seen[n])
-            t_n = float(t[n])
             self._alpha, inc[n] = filt.step(self._alpha, t_prev, t_n, density[n], gone)
             log_alpha[n] = self._alpha
             t_prev = t_n
@@ -208,20 +229,29 @@ class RecognitionStream:
     ) -> tuple[np.ndarray, ...]:
         """Floor the terms, accumulate the evidence, mix the per-class phase posteriors."""
         lib = self.library
-        floored = np.maximum(inc, inc.max(axis=1, keepdims=True) - lib.sample_log_floor)
-        cum = np.add.accumulate(np.vstack([self._cum, floored]), axis=0)[1:]
+        several = len(t) > 1  # else the running sums and maxima are the values themselves
+        top = np.maximum.reduce(inc, axis=1, keepdims=True)
+        cum = np.maximum(inc, top - lib.sample_log_floor)
+        cum[0] += self._cum
+        if several:
+            np.add.accumulate(cum, axis=0, out=cum)
         self._cum = cum[-1].copy()
-        odds = np.maximum(cum - cum.max(axis=1, keepdims=True), -lib.max_log_odds)
-        post = np.exp(odds)
-        post /= post.sum(axis=1, keepdims=True)
-        mixed = np.einsum("jnk,nk->jn", phase_k, post)
-        mixed /= np.add.reduce(mixed, axis=0)
-        grid = lib.phase_grid
-        phase_map = grid[np.argmax(mixed, axis=0)]
-        phase_mean = np.add.reduce(mixed * grid[:, None], axis=0)
+        odds = cum - np.maximum.reduce(cum, axis=1, keepdims=True)
+        post = np.exp(np.maximum(odds, -lib.max_log_odds, out=odds), out=odds)
+        post /= np.add.reduce(post, axis=1, keepdims=True)
+        if phase_k.shape[2] == 1:  # the same for every class
+            mixed = phase_k[:, :, 0] / np.add.reduce(phase_k[:, :, 0], axis=0)
+        else:
+            mixed = np.einsum("jnk,nk->jn", phase_k, post)
+            mixed /= np.add.reduce(mixed, axis=0)
+        phase_map = lib.phase_grid[mixed.argmax(axis=0)]
+        phase_mean = np.add.reduce(mixed * self._grid_column, axis=0)
         if self.method == "filter":  # report running maxima: the phase never runs backwards
-            phase_map = np.maximum.accumulate(np.append(self._reported[0], phase_map))[1:]
-            phase_mean = np.maximum.accumulate(np.append(self._reported[1], phase_mean))[1:]
+            if several:
+                phase_map = np.maximum.accumulate(phase_map)
+                phase_mean = np.maximum.accumulate(phase_mean)
+            phase_map = np.maximum(phase_map, self._reported[0])
+            phase_mean = np.maximum(phase_mean, self._reported[1])
             self._reported = (float(phase_map[-1]), float(phase_mean[-1]))
         return t, cum, phase_k, post, mixed, phase_map, phase_mean
 
@@ -241,7 +271,12 @@ class RecognitionStream:
             phase_grid=self.library.phase_grid,
             log_evidence=cum,
             class_posterior=post,
-            class_phase_posterior=np.transpose(phase_k, (1, 2, 0)),
+            class_phase_posterior=np.transpose(
+                np.repeat(phase_k, self.library.n_classes, axis=2)
+                if phase_k.shape[2] == 1
+                else phase_k,
+                (1, 2, 0),
+            ),
             phase_posterior=mixed.T,
             phase_map=phase_map,
             phase_mean=phase_mean,
@@ -315,10 +350,16 @@ class RecognitionStream:
 def _point_mass(phase: np.ndarray, grid: np.ndarray) -> np.ndarray:
     """A point mass at each phase spread onto its two grid neighbours, (n_phase, n)."""
     n = len(grid)
-    lo = np.clip(np.searchsorted(grid, phase, side="right") - 1, 0, n - 2)
-    frac = np.clip((phase - grid[lo]) / (grid[lo + 1] - grid[lo]), 0.0, 1.0)
+    lo = _clip(grid.searchsorted(phase, side="right") - 1, 0, n - 2)
+    low = grid[lo]
+    frac = _clip((phase - low) / (grid[lo + 1] - low), 0.0, 1.0)
     w = np.zeros((n, len(phase)))
     cols = np.arange(len(phase))
     w[lo, cols] = 1.0 - frac
-    w[lo + 1, cols] += frac
+    w[lo + 1, cols] = frac
     return w
+
+
+def _clip(x: np.ndarray, low: float, high: float) -> np.ndarray:
+    """``np.clip`` without the cost of its wrapper (microseconds on a small array)."""
+    return np.minimum(np.maximum(x, low), high)

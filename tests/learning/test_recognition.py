@@ -194,6 +194,13 @@ def test_a_stream_fed_in_chunks_gives_the_batch_numbers(
         assert stream.n_samples == len(demo.t)
         last = stream.last
         assert last is not None and last.label == batch.label
+        n_classes, n_phase = len(library.labels), len(library.phase_grid)
+        assert last.class_posterior.shape == (1, n_classes)
+        assert last.class_phase_posterior.shape == (1, n_classes, n_phase)
+        assert last.phase_posterior.shape == (1, n_phase)
+        np.testing.assert_allclose(
+            last.class_phase_posterior[0], batch.class_phase_posterior[-1], rtol=0, atol=1e-12
+        )
 
 
 def test_a_callable_estimator_gives_the_numbers_of_its_estimates(

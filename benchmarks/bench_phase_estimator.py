@@ -109,12 +109,13 @@ def costs(lib: MovementLibrary, est: PhaseEstimator, demo: Demonstration) -> Non
         for i in range(n):
             s.update(t[i], y[i], phases[i] if given else None)
 
-    def prefixes() -> None:  # what a stream asks of the network: all samples so far
+    def latest() -> None:  # what a stream asks of the network: the newest sample's phase
+        keep = est.window + 1
         for i in range(1, n + 1):
-            est.estimate(t[:i], y[:i])
+            est.estimate_latest(t[max(0, i - keep) : i], y[max(0, i - keep) : i])
 
     streams = {
-        "network forward pass alone": prefixes,
+        "network forward pass alone": latest,
         "integral (Eq. 9)": lambda: stream("integral", None),
         "estimate, network included (Eq. 11)": lambda: stream("estimate", est),
         "estimate, phases given": lambda: stream("estimate", None, True),
@@ -124,8 +125,8 @@ def costs(lib: MovementLibrary, est: PhaseEstimator, demo: Demonstration) -> Non
         st = f"{median_seconds(streams[name], 5) / n * 1e6:>19.1f}" if name in streams else ""
         print(f"  {name:<38} {batch:>18.1f} {st}")
     print(
-        "  (a stream calls the network with all samples so far at every update; the estimator "
-        "remembers the phases of the samples it has seen and evaluates only the new one)"
+        "  (per stream update the network sees the newest sample's window only: "
+        "PhaseEstimator.estimate_latest)"
     )
 
 

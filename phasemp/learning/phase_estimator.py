@@ -251,6 +251,20 @@ class PhaseEstimator:
         self._last = (t_arr.copy(), y_arr.copy(), phase.copy())
         return phase
 
+    def estimate_latest(self, t: ArrayLike, y: ArrayLike) -> float:
+        """Phase of the last sample only, from its causal window (the streaming fast path).
+
+        Args:
+            t: Times, shape (n_steps,), in [s]; at least the last ``window`` are needed for
+                the same value as :meth:`predict` on the whole movement.
+            y: Samples, shape (n_steps, n_dims).
+
+        Returns:
+            The phase of the last sample, in [0, 1] (NaN when its window holds NaN).
+        """
+        t_arr, y_arr = self._checked(t, y)
+        return float(self._forward(t_arr, y_arr, len(t_arr) - 1)[0])
+
     def _checked(self, t: ArrayLike, y: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
         self._check_fitted()
         t_arr, y_arr = np.asarray(t, dtype=float), np.asarray(y, dtype=float)

@@ -38,7 +38,8 @@ class RecognitionStream:
         phase_estimate: For "estimate": a causal :data:`PhaseEstimateFunction` (such as a
             fitted :class:`~phasemp.learning.phase_estimator.PhaseEstimator`) called with all
             samples seen so far (only the last ``phase_estimate.window`` of them if it has an
-            integer attribute ``window``: it must then look no further back), or ``None`` to
+            integer attribute ``window``: it must then look no further back; for one new
+            sample its ``estimate_latest(t, y) -> float``, if it has one), or ``None`` to
             pass ``phase`` to every :meth:`update`.
     """
 
@@ -339,6 +340,9 @@ class RecognitionStream:
             keep = window + len(t)
             t_all, y_all = t_all[-keep:], y_all[-keep:]
         self._t_hist, self._y_hist = [t_all], [y_all]
+        latest = getattr(self.phase_estimate, "estimate_latest", None)
+        if len(t) == 1 and callable(latest):  # one new sample: only its phase is needed
+            return np.array([latest(t_all, y_all)], dtype=float)
         out = np.asarray(self.phase_estimate(t_all, y_all), dtype=float)
         if out.shape != t_all.shape:
             raise InvalidParameterError(

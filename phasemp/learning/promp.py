@@ -55,7 +55,8 @@ class ProMP:
     Attributes (after :meth:`fit`):
         n_dims_: Number of dimensions.
         aligned_: Whether the profiles come from alignment (False for the classic ProMP).
-        profiles_: One phase profile per demonstration.
+        profiles_: One phase profile per demonstration: the empirical timing distribution that
+            :meth:`sample_timing` and ``sample(..., sample_timing=True)`` draw from.
         alignment_: Per-demonstration (delta1, delta2), shape (n_demos, 2), in [s]. The paper
             fixes the average profile at delta1 = delta2 = 0; here delta2 has mean zero
             (``t_ref_`` is the mean end time) while delta1 keeps each onset's delay from the

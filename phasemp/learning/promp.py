@@ -11,14 +11,13 @@ from pathlib import Path
 
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy import linalg
-from scipy.linalg import lapack
 
 from phasemp.datasets.demonstration import validate_demonstrations
 from phasemp.errors import InvalidParameterError, InvalidViaPointError, NotFittedError
 from phasemp.learning.alignment import AlignmentResult, align_demonstrations
 from phasemp.learning.basis import GaussianBasis
 from phasemp.learning.covariance import shrunk_covariance
+from phasemp.learning.linear_gaussian import condition_gaussian, marginal_log_density
 from phasemp.learning.phase import BetaPhase, LinearPhase
 from phasemp.learning.phase_distribution import PhaseDistribution
 from phasemp.learning.regression import PaddedDemonstrations, fit_weights
@@ -406,18 +405,8 @@ class ProMP:
         if not np.all(np.isfinite(y_arr)):
             raise InvalidParameterError("expected finite y, got NaN or inf")
         Psi = self.design_matrix(t=t_arr, timing=timing)  # (n, d, n_w)
-        r = y_arr - Psi @ self.mean_w_
-        Ly = np.linalg.cholesky(self.cov_y_)
-        # Whiten by the observation noise: A^-1/2 r and A^-1/2 Psi L_w.
-        rw = linalg.solve_triangular(Ly, r.T, lower=True).T.ravel()
-        B = np.einsum("ij,njk->nik", np.linalg.inv(Ly), Psi).reshape(-1, Psi.shape[2])
-        B = B @ self._weight_factor()
-        M = np.eye(B.shape[1]) + B.T @ B
-        Lm = np.linalg.cholesky(M)
-        v = linalg.solve_triangular(Lm, B.T @ rw, lower=True)
-        maha = rw @ rw - v @ v
-        logdet = 2.0 * len(t_arr) * np.log(np.diag(Ly)).sum() + 2.0 * np.log(np.diag(Lm)).sum()
-        return float(-0.5 * (maha + logdet + rw.size * np.log(2.0 * np.pi)))
+        residual = y_arr - Psi @ self.mean_w_
+        return marginal_log_density(residual, Psi, self._weight_factor(), self.cov_y_)
 
     # ------------------------------------------------------------------ conditioning
     def condition(self, via_points: JointViaPoint | Sequence[JointViaPoint]) -> ProMP:
@@ -494,21 +483,7 @@ class ProMP:
 
     def _conditioned(self, H: np.ndarray, target: np.ndarray, R: np.ndarray) -> ProMP:
         """Linear-Gaussian conditioning on checked arrays (see :meth:`condition_linear`)."""
-        HS = H @ self.cov_w_
-        S = HS @ H.T + R
-        # LAPACK directly: numpy's and scipy's wrappers cost more than the factorisation itself.
-        L, info = lapack.dpotrf(S, lower=1, clean=1)
-        if info == 0:
-            L_inv, info = lapack.dtrtri(L, lower=1)
-        if info != 0:
-            raise InvalidViaPointError(
-                "the via-points' innovation covariance is singular: they constrain the same "
-                "thing twice with zero covariance"
-            )
-        Z = L_inv @ HS
-        mean = self.mean_w_ + Z.T @ (L_inv @ (target - H @ self.mean_w_))
-        # numpy computes Z^T Z with a symmetric rank-k update: the result is exactly symmetric.
-        return self._replaced(mean, self.cov_w_ - Z.T @ Z)
+        return self._replaced(*condition_gaussian(self.mean_w_, self.cov_w_, H, target, R))
 
     def with_weight_distribution(self, mean_w: ArrayLike, cov_w: ArrayLike) -> ProMP:
         """A copy of this model with another weight distribution (shapes as mean_w_, cov_w_)."""

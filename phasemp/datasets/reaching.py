@@ -22,7 +22,7 @@ from __future__ import annotations
 import numpy as np
 
 from phasemp.datasets.demonstration import Demonstration, DemonstrationSplit
-from phasemp.errors import InvalidParameterError
+from phasemp.datasets.synthetic import checked_count, split_generators
 
 __all__ = ["SAMPLING_RATE", "START", "TARGETS", "reaching"]
 
@@ -85,20 +85,13 @@ def reaching(
     Raises:
         InvalidParameterError: A seed or count that is not an integer in its range.
     """
-    seed = _checked_int("seed", seed, 0)
-    n_train = _checked_int("n_train_per_class", n_train_per_class, 1)
-    n_test = _checked_int("n_test_per_class", n_test_per_class, 0)
-    train_rng, test_rng = np.random.default_rng(seed).spawn(2)
+    n_train = checked_count("n_train_per_class", n_train_per_class, 1)
+    n_test = checked_count("n_test_per_class", n_test_per_class, 0)
+    train_rng, test_rng = split_generators(seed)
     return DemonstrationSplit(
         train=_draw_set(train_rng, n_train),
         test=_draw_set(test_rng, n_test),
     )
-
-
-def _checked_int(name: str, value: object, minimum: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < minimum:
-        raise InvalidParameterError(f"expected {name} an integer >= {minimum}, got {value!r}")
-    return int(value)
 
 
 def _draw_set(rng: np.random.Generator, n_per_class: int) -> list[Demonstration]:

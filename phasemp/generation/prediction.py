@@ -128,10 +128,9 @@ def predict(
     d, n_fut = library.n_dims, len(t_fut)
     mean, cov = np.zeros((n_fut, d)), np.zeros((n_fut, d, d))
     samples = np.zeros((int(n_samples), n_fut, d))
-    if n_fut:
+    if n_fut:  # the observation may already reach the end of the movement
         mean, cov = conditioned.mean(phase_fut), conditioned.cov(phase_fut)
-        if n_samples > 0:  # ProMP.sample cannot reshape zero samples
-            samples = conditioned.sample(int(n_samples), phase_fut, rng=rng)
+        samples = conditioned.sample(int(n_samples), phase_fut, rng=rng)
     return Prediction(
         label=label,
         class_posterior=result.class_posterior[-1],

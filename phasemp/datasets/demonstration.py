@@ -10,7 +10,7 @@ from numpy.typing import ArrayLike
 
 from phasemp.errors import InvalidDemonstrationError
 
-__all__ = ["Demonstration", "DemonstrationSplit", "validate_demonstrations"]
+__all__ = ["Demonstration", "DemonstrationSplit", "check_times", "validate_demonstrations"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -103,22 +103,34 @@ def _checked_arrays(t: ArrayLike, y: ArrayLike) -> tuple[np.ndarray, np.ndarray]
         raise InvalidDemonstrationError(
             f"expected at least 2 samples per demonstration, got {t_arr.shape[0]}"
         )
-    if not np.all(np.isfinite(t_arr)):
-        bad = int(np.flatnonzero(~np.isfinite(t_arr))[0])
-        raise InvalidDemonstrationError(f"expected finite t, got {t_arr[bad]} at index {bad}")
-    steps = np.diff(t_arr)
-    if np.any(steps <= 0):
-        bad = int(np.flatnonzero(steps <= 0)[0]) + 1
-        raise InvalidDemonstrationError(
-            "expected t of shape (n_steps,) strictly increasing, "
-            f"got a {'repeat' if steps[bad - 1] == 0 else 'decrease'} at index {bad}"
-        )
+    check_times(t_arr)
     if not np.all(np.isfinite(y_arr)):
         row, col = np.argwhere(~np.isfinite(y_arr))[0]
         raise InvalidDemonstrationError(
             f"expected finite y, got {y_arr[row, col]} at sample {row}, dimension {col}"
         )
     return t_arr, y_arr
+
+
+def check_times(t: np.ndarray) -> None:
+    """Check that sample times are finite and strictly increasing.
+
+    Args:
+        t: Times, shape (n_steps,), in [s].
+
+    Raises:
+        InvalidDemonstrationError: A non-finite time, or a repeat or decrease (with its index).
+    """
+    if not np.all(np.isfinite(t)):
+        bad = int(np.flatnonzero(~np.isfinite(t))[0])
+        raise InvalidDemonstrationError(f"expected finite t, got {t[bad]} at index {bad}")
+    steps = np.diff(t)
+    if np.any(steps <= 0):
+        bad = int(np.flatnonzero(steps <= 0)[0]) + 1
+        raise InvalidDemonstrationError(
+            "expected t of shape (n_steps,) strictly increasing, "
+            f"got a {'repeat' if steps[bad - 1] == 0 else 'decrease'} at index {bad}"
+        )
 
 
 def validate_demonstrations(demos: Sequence[object], min_count: int = 2) -> list[Demonstration]:

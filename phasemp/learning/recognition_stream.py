@@ -14,6 +14,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import ArrayLike
 
+from phasemp.datasets.demonstration import check_times
 from phasemp.errors import InvalidDemonstrationError, InvalidParameterError, UnknownNameError
 from phasemp.learning.recognition_result import (
     METHODS,
@@ -297,21 +298,12 @@ class RecognitionStream:
                 f"expected y of shape ({len(t_arr)}, {d}) for {len(t_arr)} times and a library "
                 f"of {d} dimensions, got shape {y_arr.shape}"
             )
-        if not np.all(np.isfinite(t_arr)):
-            bad = int(np.flatnonzero(~np.isfinite(t_arr))[0])
-            raise InvalidDemonstrationError(f"expected finite t, got {t_arr[bad]} at index {bad}")
+        check_times(t_arr)
         if np.any(np.isinf(y_arr)):
             row, col = np.argwhere(np.isinf(y_arr))[0]
             raise InvalidDemonstrationError(
                 f"expected finite y (NaN for a missing value), got {y_arr[row, col]} at sample "
                 f"{row}, dimension {col}"
-            )
-        steps = np.diff(t_arr)
-        if np.any(steps <= 0):
-            bad = int(np.flatnonzero(steps <= 0)[0]) + 1
-            raise InvalidDemonstrationError(
-                "expected t of shape (n_steps,) strictly increasing, got a "
-                f"{'repeat' if steps[bad - 1] == 0 else 'decrease'} at index {bad}"
             )
         if self._t_last is not None and t_arr[0] <= self._t_last:
             raise InvalidDemonstrationError(

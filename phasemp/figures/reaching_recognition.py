@@ -35,7 +35,9 @@ def run(out_dir: Path) -> dict[str, float]:
     aligned = [profile_from_samples(library.model(d.label), d.t, d.y).phase(d.t) for d in test]
     results = {
         method: [
-            library.recognize(d.t, d.y, method, ref if method == "estimate" else None)
+            library.recognize(
+                d.t, d.y, method, ref if method == "estimate" else None, phase_posteriors=True
+            )
             for d, ref in zip(test, aligned, strict=True)
         ]
         for method, _ in METHODS
@@ -97,7 +99,7 @@ def _figure(
     twin.plot(t, running, color="tab:gray", ls=":", label="movements still running")
     twin.set_ylabel("movements still running", color="tab:gray")
     for ax, letter, (method, label) in zip(axes.ravel()[1:], "bcd", METHODS, strict=True):
-        phases = [r.phase_map for r in results[method]]
+        phases = [r.phase_map for r in results[method] if r.phase_map is not None]
         for d, phase in zip(test, phases, strict=True):
             ax.plot(d.t, phase, color="0.7", lw=0.6)
         n_max = max(len(p) for p in phases)

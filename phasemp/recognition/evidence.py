@@ -1,24 +1,44 @@
 """What each observed sample says about each class (the terms of paper Eq. 9-11).
 
 :class:`Evidence` holds what a :class:`~phasemp.recognition.library.MovementLibrary` precomputes
-for recognition (the observation model on the phase grid, the phase filter, the priors and the
-floors) and computes, for a run of samples, each sample's log-likelihood under each class and
-the per-class phase posterior: by the integral over p(phase | t) (Eq. 9-10) or at a phase
-estimate (Eq. 11). It keeps no state; the filter's state and the running sums are the
+for recognition (the robust observation model on the phase grid, the classes' p(phase | t), the
+phase filter, the priors) and computes, for a run of samples, each sample's log-likelihood
+under each class and the moments of each class's phase posterior: by the integral over
+p(phase | t) (Eq. 9-10), restricted to the grid points where p(phase | t) has mass, or at a phase
+estimate (Eq. 11). The per-class phase posteriors on the whole grid are computed only when
+asked for. It keeps no state; the filter's state and the running sums are the
 :class:`~phasemp.recognition.stream.RecognitionStream`'s.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
 from phasemp.recognition.observation_model import ObservationModel
 from phasemp.recognition.phase_filter import PhaseFilter
-from phasemp.recognition.phase_grid import neighbours
+from phasemp.recognition.phase_grid import neighbours, spread
+from phasemp.recognition.phase_prior import PhasePrior
 
-__all__ = ["Evidence"]
+__all__ = ["Evidence", "Terms"]
+
+_MIN_WINDOW = 4  # fewest grid points a window holds
+
+
+class Terms(NamedTuple):
+    """Per-sample terms of a run of n samples.
+
+    ``increment`` (n, K): each sample's log-likelihood per class (given the previous samples,
+    for the filter), in nats; ``moments`` (n, K, 2): mean and second moment of each class's
+    phase posterior; ``grid_posterior`` (n, K, n_phase) on the library's grid, or None when
+    not asked for.
+    """
+
+    increment: np.ndarray
+    moments: np.ndarray
+    grid_posterior: np.ndarray | None
 
 
 @dataclass(frozen=True, eq=False)
@@ -29,10 +49,9 @@ class Evidence:
         labels: Class labels, length n_classes.
         log_prior: Log prior probability of each class, shape (n_classes,).
         phase_grid: The phase grid, shape (n_phase,), in [0, 1].
-        observation: Per-sample densities on the grid and at given phases.
-        phase_filter: The per-class phase filters of method "filter".
-        sample_log_floor: A sample's log-likelihood under a class is raised to at least the
-            best class's minus this, in nats.
+        observation: Robust per-sample densities on the grid and at given phases.
+        phase_prior: p(phase | t) of every class on the grid.
+        phase_filter: The timing filters of method "filter".
         max_log_odds: The reported posterior of a class is at least ``exp(-max_log_odds)``
             times the best class's.
     """
@@ -41,8 +60,8 @@ class Evidence:
     log_prior: np.ndarray
     phase_grid: np.ndarray
     observation: ObservationModel
+    phase_prior: PhasePrior
     phase_filter: PhaseFilter
-    sample_log_floor: float
     max_log_odds: float
 
     @property
@@ -55,63 +74,96 @@ class Evidence:
         """Number of dimensions of a sample."""
         return int(self.observation.n_dims)
 
-    def independent_terms(
-        self, t: np.ndarray, y: np.ndarray, est: np.ndarray | None, any_missing: bool
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """Eq. 9 (integral over p(phase | t)) or Eq. 11 (at the estimated phase) per sample.
-
-        Args:
-            t: Times, shape (n_steps,), in [s].
-            y: Samples, shape (n_steps, n_dims); NaN entries missing.
-            est: Phase estimates, shape (n_steps,) (NaN: none, the integral instead), or
-                ``None`` for the integral everywhere.
-            any_missing: Whether y may hold NaN.
-
-        Returns:
-            The samples' log-likelihoods, shape (n_steps, n_classes), and the per-class phase
-            posteriors, shape (n_phase, n_steps, n_classes) (grid first: see ObservationModel);
-            with a finite estimate for every sample those are the same for every class and
-            returned once, shape (n_phase, n_steps, 1).
-        """
-        if est is None:
-            return self.integral(t, y, any_missing)
-        obs = self.observation
-        at = np.isfinite(est)
-        if np.logical_and.reduce(at):
-            p = np.minimum(np.maximum(est, 0.0), 1.0)
-            return obs.log_density_at(p, y, any_missing), self.point_mass(p)[..., None]
-        if not np.logical_or.reduce(at):
-            return self.integral(t, y, any_missing)
-        inc = np.empty((len(t), self.n_classes))
-        phase_k = np.empty((len(self.phase_grid), len(t), self.n_classes))
-        inc[~at], phase_k[:, ~at] = self.integral(t[~at], y[~at], any_missing)
-        p = np.minimum(np.maximum(est[at], 0.0), 1.0)
-        inc[at] = obs.log_density_at(p, y[at], any_missing)
-        phase_k[:, at] = self.point_mass(p)[..., None]
-        return inc, phase_k
-
-    def integral(
-        self, t: np.ndarray, y: np.ndarray, any_missing: bool
-    ) -> tuple[np.ndarray, np.ndarray]:
+    def integral(self, t: np.ndarray, y: np.ndarray, any_missing: bool, grid: bool) -> Terms:
         """Eq. 9-10: each sample's likelihood integrated over p(phase | t) on the grid.
 
-        Returns:
-            Log-likelihoods, shape (n_steps, n_classes), and per-class phase posteriors, shape
-            (n_phase, n_steps, n_classes).
-        """
-        obs = self.observation
-        log_prior, log_norm = obs.unnormalised_log_phase_prior(t)
-        joint = obs.log_density_grid(y, any_missing) + log_prior
-        top = np.maximum.reduce(joint, axis=0)
-        e = np.exp(joint - top)
-        total = np.add.reduce(e, axis=0)
-        return np.log(total) + top - log_norm, e / total
+        Only the grid points within ``phase_prior.half_width`` deviations of each class's
+        p(phase | t) enter (see :mod:`~phasemp.recognition.phase_prior` for the bound); samples
+        are grouped by how many points they need, each group evaluated at once.
 
-    def point_mass(self, phase: np.ndarray) -> np.ndarray:
-        """A unit mass at each phase on its two grid neighbours, shape (n_phase, n)."""
-        lo, frac = neighbours(phase, self.phase_grid)
-        w = np.zeros((len(self.phase_grid), len(phase)))
-        cols = np.arange(len(phase))
-        w[lo, cols] = 1.0 - frac
-        w[lo + 1, cols] = frac
-        return w
+        Args:
+            t: Times, shape (n,), in [s] since t0.
+            y: Samples, shape (n, n_dims); NaN entries missing.
+            any_missing: Whether y may hold NaN.
+            grid: Whether to return the phase posteriors on the whole grid.
+        """
+        prior = self.phase_prior
+        mean, std = prior.moments(t)
+        lo, width = prior.widths(mean, std)
+        need = np.maximum.reduce(width, axis=1)
+        size = np.minimum(
+            np.maximum(2 ** np.ceil(np.log2(need)).astype(int), _MIN_WINDOW), prior.n_phase
+        )
+        n, k = len(t), self.n_classes
+        inc, moments = np.empty((n, k)), np.empty((n, k, 2))
+        post = np.zeros((n, k, prior.n_phase)) if grid else None
+        for w in np.unique(size).tolist():
+            rows = slice(None) if len(size) and size[0] == w and np.all(size == w) else size == w
+            index = prior.window(lo[rows], w)
+            dens = self.observation.log_density(y[rows], index, any_missing)
+            log_w, log_norm = prior.log_weights(index, mean[rows], std[rows])
+            joint = dens + log_w
+            top = np.maximum.reduce(joint, axis=2)
+            e = np.exp(joint - top[..., None])
+            total = np.add.reduce(e, axis=2)
+            e /= total[..., None]
+            inc[rows] = np.log(total) + top - log_norm
+            phase = self.phase_grid[index]
+            moments[rows] = _moments(e, phase)
+            if post is not None:
+                part = np.zeros(e.shape[:2] + (prior.n_phase,))
+                np.put_along_axis(part, index, e, axis=2)
+                post[rows] = part
+        return Terms(inc, moments, post)
+
+    def at_estimates(
+        self, t: np.ndarray, y: np.ndarray, est: np.ndarray, any_missing: bool, grid: bool
+    ) -> Terms:
+        """Eq. 11 at each finite estimate; the integral (Eq. 9) where there is none.
+
+        Args:
+            t: Times, shape (n,), in [s] since t0.
+            y: Samples, shape (n, n_dims); NaN entries missing.
+            est: Phase estimates, shape (n,), in [0, 1], or NaN / inf for none.
+            any_missing: Whether y may hold NaN.
+            grid: Whether to return the phase posteriors on the whole grid.
+        """
+        at = np.isfinite(est)
+        if not np.logical_or.reduce(at):
+            return self.integral(t, y, any_missing, grid)
+        if np.logical_and.reduce(at):
+            return self._at(est, y, any_missing, grid)
+        first = self._at(est[at], y[at], any_missing, grid)
+        rest = self.integral(t[~at], y[~at], any_missing, grid)
+
+        def merged(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+            both = np.empty((len(t), *a.shape[1:]))
+            both[at], both[~at] = a, b
+            return both
+
+        post = None
+        if first.grid_posterior is not None and rest.grid_posterior is not None:
+            post = merged(first.grid_posterior, rest.grid_posterior)
+        return Terms(
+            merged(first.increment, rest.increment), merged(first.moments, rest.moments), post
+        )
+
+    def _at(self, est: np.ndarray, y: np.ndarray, any_missing: bool, grid: bool) -> Terms:
+        """Every sample at its estimate: the mass split onto the estimate's grid neighbours."""
+        inc = self.observation.log_density_at(est, y, any_missing)
+        lo, frac = neighbours(est, self.phase_grid)
+        g = self.phase_grid
+        second = (1.0 - frac) * g[lo] ** 2 + frac * g[lo + 1] ** 2
+        moments = np.broadcast_to(
+            np.stack([est, second], axis=1)[:, None, :], (len(est), self.n_classes, 2)
+        )
+        post = None
+        if grid:
+            post = np.broadcast_to(spread(est, g)[:, None, :], (len(est), self.n_classes, len(g)))
+        return Terms(inc, np.array(moments), None if post is None else np.array(post))
+
+
+def _moments(weights: np.ndarray, phase: np.ndarray) -> np.ndarray:
+    """Mean and second moment of phases under normalised weights over the last axis."""
+    first = np.add.reduce(weights * phase, axis=-1)
+    return np.stack([first, np.add.reduce(weights * phase * phase, axis=-1)], axis=-1)

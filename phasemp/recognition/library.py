@@ -16,11 +16,13 @@ recogniser that owns a recognition's state is
 :class:`~phasemp.recognition.stream.RecognitionStream`.
 
 Departures from the paper, for robustness: everything is computed in log space with
-log-sum-exp; one sample's log-likelihood under a class is floored at the best class's minus
-``sample_log_floor`` nats (a far outlier cannot veto a class on its own), and the reported class
-posterior keeps every class within ``max_log_odds`` nats of the best (no class is ever exactly
-zero; the running evidence itself is not clipped). NaN entries of a sample are marginalised; a
-sample with nothing observed changes nothing.
+log-sum-exp; every density is floored at that of an outlier (``outlier_probability`` times a
+uniform density over the classes' range; see
+:class:`~phasemp.recognition.observation_model.ObservationModel`), so one sample moves the
+log-odds of two classes by a bounded number of nats and a glitch no class explains changes
+nothing; the reported class posterior keeps every class within ``max_log_odds`` nats of the
+best (no class is ever exactly zero; the running evidence itself is not clipped). NaN entries
+of a sample are marginalised; a sample with nothing observed changes nothing.
 """
 
 from __future__ import annotations
@@ -35,11 +37,14 @@ from phasemp.learning.promp import ProMP
 from phasemp.recognition.evidence import Evidence
 from phasemp.recognition.observation_model import ObservationModel
 from phasemp.recognition.phase_filter import PhaseFilter
+from phasemp.recognition.phase_prior import PhasePrior, half_width_for
 from phasemp.recognition.result import PhaseEstimateFunction, RecognitionResult
 from phasemp.recognition.stream import RecognitionStream
 from phasemp.threads import one_blas_thread
 
 __all__ = ["MovementLibrary"]
+
+_WINDOW_TOLERANCE = 1e-9  # nats per sample left out of the integral by its grid windows
 
 
 class MovementLibrary:
@@ -52,8 +57,9 @@ class MovementLibrary:
             order, each > 0; normalised to sum to 1. ``None`` is uniform.
         phase_grid: Number of grid phases from 0 to 1 (>= 2), or the increasing grid itself,
             shape (n_phase,), in [0, 1].
-        sample_log_floor: A sample's log-likelihood under a class is raised to at least the best
-            class's minus this, in nats (> 0).
+        outlier_probability: Probability that a sample is an outlier (a sensor glitch), in
+            [0, 1): every density is floored at this times a uniform density over a box that
+            holds every class's mean +- 5 standard deviations; 0 turns the floor off.
         max_log_odds: The reported posterior of a class is at least ``exp(-max_log_odds)``
             times the best class's, in nats, in (0, 700].
 
@@ -77,7 +83,7 @@ class MovementLibrary:
         priors: Mapping[str, float] | Sequence[float] | None = None,
         phase_grid: int | ArrayLike = 101,
         *,
-        sample_log_floor: float = 50.0,
+        outlier_probability: float = 1e-3,
         max_log_odds: float = 600.0,
     ) -> None:
         pairs = list(models.items()) if isinstance(models, Mapping) else list(models)
@@ -89,18 +95,27 @@ class MovementLibrary:
         self.priors = _checked_priors(priors, self.labels)
         self.log_prior = np.log(self.priors)
         self.phase_grid = _checked_grid(phase_grid)
-        if not (np.isfinite(sample_log_floor) and sample_log_floor > 0):
-            raise InvalidParameterError(f"expected sample_log_floor > 0, got {sample_log_floor!r}")
+        if not 0.0 <= outlier_probability < 1.0:
+            raise InvalidParameterError(
+                f"expected outlier_probability in [0, 1), got {outlier_probability!r}"
+            )
         if not 0 < max_log_odds <= 700:
             raise InvalidParameterError(f"expected max_log_odds in (0, 700], got {max_log_odds!r}")
-        observation = ObservationModel(self.models, self.phase_grid)
+        grids = np.broadcast_to(self.phase_grid, (len(self.models), len(self.phase_grid)))
+        observation = ObservationModel(self.models, grids, float(outlier_probability))
+        width = half_width_for(observation.max_sample_log_odds, _WINDOW_TOLERANCE)
+        dists = [m.phase_distribution_ for m in self.models]
         self.evidence = Evidence(
             labels=self.labels,
             log_prior=self.log_prior,
             phase_grid=self.phase_grid,
             observation=observation,
-            phase_filter=PhaseFilter(self.models, self.phase_grid),
-            sample_log_floor=float(sample_log_floor),
+            phase_prior=PhasePrior(dists, self.phase_grid, width),
+            phase_filter=PhaseFilter(
+                self.models,
+                outlier_probability=float(outlier_probability),
+                outlier_box=observation.outlier_box,
+            ),
             max_log_odds=float(max_log_odds),
         )
         self.means = observation.means
@@ -158,14 +173,23 @@ class MovementLibrary:
         return self.models[self.labels.index(label)]
 
     def stream(
-        self, method: str = "integral", phase_estimate: PhaseEstimateFunction | None = None
+        self,
+        method: str = "integral",
+        phase_estimate: PhaseEstimateFunction | None = None,
+        *,
+        t0: float | None = None,
+        phase_posteriors: bool = False,
     ) -> RecognitionStream:
         """A recogniser that takes in one sample at a time (the same numbers as recognize).
 
         Args:
             method: "integral", "estimate" or "filter" (see :meth:`recognize`).
             phase_estimate: For "estimate": a causal estimator (t, y) -> phase called with all
-                samples so far, or ``None`` to pass ``phase`` to each update.
+                samples so far (their times since t0), or ``None`` to pass ``phase`` to each
+                update.
+            t0: The clock origin, in [s] (see :meth:`recognize`); default: the first sample's
+                time.
+            phase_posteriors: Also compute the phase posteriors on the grid.
 
         Returns:
             A new :class:`RecognitionStream`.
@@ -173,7 +197,9 @@ class MovementLibrary:
         Raises:
             UnknownNameError: An unknown method.
         """
-        return RecognitionStream(self.evidence, method, phase_estimate)
+        return RecognitionStream(
+            self.evidence, method, phase_estimate, t0=t0, phase_posteriors=phase_posteriors
+        )
 
     @one_blas_thread
     def recognize(
@@ -182,18 +208,30 @@ class MovementLibrary:
         y: ArrayLike,
         method: str = "integral",
         phase_estimate: ArrayLike | PhaseEstimateFunction | None = None,
+        *,
+        t0: float | None = None,
+        phase_posteriors: bool = False,
     ) -> RecognitionResult:
         """Class and phase posteriors after every sample of an observed trajectory.
 
         Args:
-            t: Times, shape (n_steps,), in [s], strictly increasing.
+            t: Times, shape (n_steps,), in [s], strictly increasing, on any clock (see t0).
             y: Samples, shape (n_steps, n_dims); NaN entries are missing (marginalised).
             method: "integral" integrates each sample's likelihood over p(phase | t) (Eq. 9-10);
-                "estimate" evaluates it at a phase estimate (Eq. 11); "filter" tracks the phase
-                with a forward filter (hidden Markov model) learned from the training profiles,
-                whose phase never runs backwards (:mod:`phasemp.recognition.phase_filter`).
-            phase_estimate: For "estimate": phases, shape (n_steps,), in [0, 1] (NaN: none,
-                the sample falls back to the integral), or a causal estimator (t, y) -> phase.
+                "estimate" evaluates it at a phase estimate (Eq. 11); "filter" weighs
+                hypotheses of the movement's onset and rate learned from the training profiles,
+                under each of which the phase is known at every time
+                (:mod:`phasemp.recognition.phase_filter`).
+            phase_estimate: For "estimate": phases, shape (n_steps,), in [0, 1] (NaN or inf:
+                none, the sample falls back to the integral), or a causal estimator
+                (t, y) -> phase (given the times since t0).
+            t0: The time at which the recording starts in the sense of the training recordings
+                (their ``t = 0``, e.g. the go signal), in [s] on the clock of ``t``; default:
+                ``t[0]``. "integral" and "estimate" assume the timing after t0 is that of the
+                training recordings; "filter" only that the onset comes after t0 as the
+                training onsets did, waiting at phase 0 for as long as the samples rest.
+            phase_posteriors: Also compute the per-class phase posteriors on the grid, their
+                mixture and its MAP (otherwise only means and deviations of the phase).
 
         Returns:
             The posteriors; see :class:`RecognitionResult` for the shapes.
@@ -201,11 +239,18 @@ class MovementLibrary:
         Raises:
             UnknownNameError: An unknown method.
             InvalidDemonstrationError: t not strictly increasing, y of the wrong shape.
-            InvalidParameterError: Missing or malformed phase estimates.
+            InvalidParameterError: Missing or malformed phase estimates, or estimates outside
+                [0, 1].
         """
+        stream = self.stream(
+            method,
+            phase_estimate if callable(phase_estimate) else None,
+            t0=t0,
+            phase_posteriors=phase_posteriors,
+        )
         if callable(phase_estimate):
-            return self.stream(method, phase_estimate).extend(t, y)
-        return self.stream(method).extend(t, y, phase_estimate)
+            return stream.extend(t, y)
+        return stream.extend(t, y, phase_estimate)
 
     def __repr__(self) -> str:
         return (

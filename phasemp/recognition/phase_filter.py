@@ -1,283 +1,388 @@
-"""A forward filter (hidden Markov model) of the phase: recognition method "filter".
+"""A filter over each movement's timing: recognition method "filter".
 
-The paper's recognisers treat samples as independent given the time (Eq. 9-10): the phase
-estimate of one sample knows nothing of the previous one and may run backwards. Here the phase of
-each class is a hidden Markov chain learned from the class's training phase profiles
-``phase_i(t) = I_{a,b}((t - delta1_i) / D_i)`` (docs/design.md, "Phase profile"):
+The paper's recognisers treat samples as independent given the time (Eq. 9-10), so the phase
+that explains one sample knows nothing of the previous one's. Here each class's timing is a
+latent variable learned from its training phase profiles ``phase_i(t) = I_{a,b}((t - delta1_i)
+/ D_i)`` (docs/design.md, "Phase profile", "Phase recognition"): a hypothesis is an onset ``o``
+and a rate ``r = 1 / D``, and under it the phase at time t is ``I_{a,b}(clip((t - o) r, 0,
+1))``, exactly, with no grid in time. A class's phase therefore advances only at the rates its
+demonstrations showed (a wrong class cannot hold its phase for a while and then catch up), and
+the posterior over hypotheses is exact Bayes with no numerical diffusion: each hypothesis's
+log-weight is its log prior plus the sum of its samples' log-densities.
 
-- The chain lives on a grid of normalised time ``s`` in [0, 1] (``phase = I_{a,b}(s)``), where
-  every training movement advances at a constant rate ``1 / D_i``: over a step ``dt`` the chain
-  moves from ``s`` to ``s + dt / D_i`` for a training profile drawn at random, spread onto the
-  two neighbouring grid points by linear interpolation. On the phase grid itself the same
-  dynamics would be poorly resolved where the phase barely moves (a = b = 2 starts at zero
-  velocity); in ``s`` every increment is about one grid cell. Increments are nonnegative: the
-  phase never runs backwards; ``s = 1`` is absorbing.
-- One more state, "waiting", holds the time before the onset (the reaction time of the reaching
-  set): it is left with the hazard of the training onsets ``delta1_i`` (a Gaussian kernel density
-  with Silverman's bandwidth), landing at ``s = dt / (2 D_i)``. Training profiles of another
-  shape than the class's (kept classic by the alignment) enter as the profile of the class's
-  shape that passes phases 0.1 and 0.9 at the same times.
-- The first sample's prior is the training profiles at its time (a departure from "p(phase |
-  t_0)": the same profiles, but split into waiting and moving), and each update multiplies by
-  the sample's density ``N(y; Psi(I(s_j)) mean_w, ... + cov_y)`` (waiting: that of phase 0).
+- The prior: onset and log-rate independent, each the Student-t predictive of a normal sample
+  of the training values (``n - 1`` degrees of freedom, scale ``std * sqrt(1 + 1/n)``, with a
+  floor), so a handful of demonstrations gives a broad, heavy-tailed prior and many a narrow
+  one. Rates sit on ``n_rates`` nodes over +-4 scales; onsets on a lattice of step
+  ``onset_step`` in time, unbounded towards the future.
+- A hypothesis whose onset has not come is at phase 0, one whose movement is over at phase 1;
+  each of these two groups shares one density from then on and is kept as a single state
+  ("waiting", "done"), so a stream may rest for any time before the movement.
+- Densities are the robust ones of
+  :class:`~phasemp.recognition.observation_model.ObservationModel` on a grid of
+  ``n_states`` normalised times ``s`` (``phase = I_{a,b}(s)``), between whose points the
+  whitening factors are interpolated.
+- Adaptive restriction with a bound: every ``prune_every`` samples, hypotheses below
+  ``exp(-prune)`` of the class's most likely state are dropped; what one pruning drops is less
+  than ``n_hypotheses exp(-prune)`` of the class's mass. A class that has fallen
+  ``out_of_race`` nats behind the best (its reported posterior is then at its floor, see
+  ``max_log_odds``) keeps only its ``beam`` most likely hypotheses: a far class's samples all
+  sit at the outlier floor, where its hypotheses tie and would otherwise never be pruned.
 
-The per-class normaliser of each update is the sample's log-likelihood given the past samples,
-which replaces the paper's independence assumption. Posteriors are reported on the library's
-phase grid (each state's mass split between the grid neighbours of its phase).
+Training profiles of another shape than the class's (kept classic by the alignment) enter as
+the profile of the class's shape that passes phases 0.1 and 0.9 at the same times.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import dataclass, replace
 
 import numpy as np
-from scipy import special
+from scipy import special, stats
 
 from phasemp.learning.promp import ProMP
 from phasemp.recognition.observation_model import ObservationModel
-from phasemp.recognition.phase_grid import neighbours, spread
+from phasemp.recognition.phase_grid import neighbours
 
-__all__ = ["PhaseFilter"]
+__all__ = ["FilterOutput", "FilterState", "PhaseFilter"]
 
-_TINY = 1e-300  # probability of a state the chain cannot reach
 _LOW, _HIGH = 0.1, 0.9  # phases at which profiles of another shape are matched
-_EXP_FLOOR = -700.0  # raised to in a log-sum-exp: changes no bit (see observation_model)
+_NODES = 4.0  # rate nodes span +- this many scales
+_HORIZON = 200.0  # onset lattice reaches this many scales past the mean
+_MAX_LATTICE = 20_000  # most onset lattice points per library
+
+
+@dataclass(frozen=True)
+class FilterState:
+    """The filter's posterior after some samples (never modified: each step makes a new one).
+
+    The hypotheses of all classes lie in flat arrays, grouped by class; each class's group
+    starts with its two lumped states, "waiting" (phase 0, the onsets to come) and "done"
+    (phase 1, the movements that are over), followed by its live hypotheses.
+
+    Attributes:
+        klass: Class of each entry, shape (n_entries,), nondecreasing.
+        onset: Onset of each entry, shape (n_entries,), in [s] since t0 (0 for the lumps).
+        rate: Its rate, shape (n_entries,), in [1/s] (0 for the lumps).
+        log_w: Log prior plus log-likelihood of the samples so far, shape (n_entries,); for
+            "waiting" the prior is the mass of the onsets to come.
+        log_total: Log-likelihood of the samples so far per class, shape (n_classes,).
+        next_onset: Lattice index of the next onset to come.
+        n_seen: Number of samples taken in.
+    """
+
+    klass: np.ndarray
+    onset: np.ndarray
+    rate: np.ndarray
+    log_w: np.ndarray
+    log_total: np.ndarray
+    next_onset: int
+    n_seen: int
+
+    @property
+    def starts(self) -> np.ndarray:
+        """Index of each class's first entry (its "waiting" state), shape (n_classes,)."""
+        return np.flatnonzero(np.diff(self.klass, prepend=-1))
+
+
+@dataclass(frozen=True)
+class FilterOutput:
+    """What :meth:`PhaseFilter.run` returns for a run of samples.
+
+    ``increment`` (n, K): each sample's log-likelihood given the previous ones; ``moments`` (n,
+    K, 2): the posterior mean and second moment of the phase; ``grid_posterior`` (n, K,
+    n_phase) on the library's grid, or None when not asked for.
+    """
+
+    state: FilterState
+    increment: np.ndarray
+    moments: np.ndarray
+    grid_posterior: np.ndarray | None
 
 
 class PhaseFilter:
-    """Per-class hidden Markov models of the phase (see the module docstring).
+    """Per-class filters over onset and rate (see the module docstring).
 
     Args:
         models: Fitted ProMPs, one per class.
-        phase_grid: The library's phase grid, shape (n_phase,), in [0, 1]: posteriors are
-            reported on it.
+        outlier_probability: As for the observation model.
+        outlier_box: As for the observation model, shape (2, n_dims).
         n_states: Number of grid points of the normalised time s (>= 2).
-        resolution: Time steps are rounded to a multiple of this, in [s], so a stream with
-            jittered sampling times reuses a few transition matrices.
+        n_rates: Number of rate nodes per class (>= 1).
+        onset_step: Step of the onset lattice, in [s] (> 0).
+        prune: Hypotheses below ``exp(-prune)`` of the most likely state are dropped (> 0).
+        prune_every: Pruning happens when the number of samples seen is a multiple of this.
+        out_of_race: A class whose log-likelihood is this many nats below the best class's
+            (whose reported posterior is then at its floor) keeps only its ``beam`` most likely
+            hypotheses.
+        beam: See ``out_of_race``.
+        onset_scale_floor: Least scale of the onset prior, in [s].
+        log_rate_scale_floor: Least scale of the log-rate prior.
 
     Attributes:
         s_grid: Normalised-time grid, shape (n_states,).
-        class_phases: Phase of each state per class, ``I_{a,b}(s_grid)``, (n_classes, n_states).
-        emission: Densities of a sample in each state: on the phases 0 (waiting) and
-            ``class_phases``, (n_classes, n_states + 1).
+        class_phases: Phase of each grid point per class, ``I_{a,b}(s_grid)``, (K, n_states).
+        emission: Densities on those phases.
+        rates: Rate nodes, shape (n_classes, n_rates), in [1/s]; ``log_rate_prior`` their log
+            prior probabilities, same shape.
     """
 
     def __init__(
         self,
         models: Sequence[ProMP],
-        phase_grid: np.ndarray,
+        *,
+        outlier_probability: float,
+        outlier_box: np.ndarray,
         n_states: int = 101,
-        resolution: float = 1e-4,
+        n_rates: int = 15,
+        onset_step: float = 0.04,
+        prune: float = 25.0,
+        prune_every: int = 8,
+        out_of_race: float = 600.0,
+        beam: int = 16,
+        onset_scale_floor: float = 0.05,
+        log_rate_scale_floor: float = 0.05,
     ) -> None:
         self.s_grid = np.linspace(0.0, 1.0, int(n_states))
-        self.resolution = float(resolution)
         shapes = np.array([m.shape_ for m in models], dtype=float)  # (K, 2)
         self.class_phases = special.betainc(shapes[:, :1], shapes[:, 1:], self.s_grid)
-        # The phase of each state, the waiting state's (first) being 0.
-        phases = np.concatenate([np.zeros((len(models), 1)), self.class_phases], axis=1)
-        self.emission = ObservationModel(models, phase_grid, class_grids=phases)
-        pairs = [_onsets_and_rates(m) for m in models]
-        self._onsets = [onsets for onsets, _ in pairs]
-        self._rates = [rates for _, rates in pairs]
-        self._bandwidth = [
-            max(1.06 * float(np.std(o)) * len(o) ** -0.2, 0.01) for o in self._onsets
-        ]
-        # Onsets padded to one array (K, P) for the survival function; padding has weight 0.
-        width = max(len(o) for o in self._onsets)
-        self._onset_table = np.stack([np.pad(o, (0, width - len(o))) for o in self._onsets])
-        self._log_weight = np.stack(
-            [np.where(np.arange(width) < len(o), -np.log(len(o)), -np.inf) for o in self._onsets]
+        self.emission = ObservationModel(
+            models, self.class_phases, outlier_probability, outlier_box
         )
-        self._scale = 1.0 / np.array(self._bandwidth)[:, None]
-        self._survival: dict[float, np.ndarray] = {}  # by time: streams repeat their times
-        grid = np.asarray(phase_grid, dtype=float)
-        self._n_phase = len(grid)
-        # Mass of each state on the library's phase grid: its two neighbours on the grid and
-        # their shares, (n_classes, 2, S) (the lower neighbour first).
-        lo, frac = neighbours(phases, grid)
-        self._grid_cells = np.stack([lo, lo + 1], axis=1)
-        self._grid_shares = np.stack([1.0 - frac, frac], axis=1)
-        self._grid_index = (0, np.empty(0, dtype=np.intp))  # bincount index of the last n_steps
-        self._moves: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = {}
-        self._priors: dict[float, np.ndarray] = {}
+        self.onset_step, self.prune, self.prune_every = float(onset_step), prune, prune_every
+        self.out_of_race, self.beam = float(out_of_race), int(beam)
+        timing = [_onsets_and_rates(m) for m in models]
+        onset = np.array([_predictive(o, onset_scale_floor) for o, _ in timing])  # (K, 3)
+        log_rate = np.array([_predictive(np.log(r), log_rate_scale_floor) for _, r in timing])
+        z = np.linspace(-_NODES, _NODES, int(n_rates)) if n_rates > 1 else np.zeros(1)
+        self.rates = np.exp(log_rate[:, :1] + log_rate[:, 1:2] * z)
+        log_p = stats.t.logpdf(z, log_rate[:, 2:3])
+        self.log_rate_prior = log_p - special.logsumexp(log_p, axis=1, keepdims=True)
+        self._lattice(onset)
+
+    def _lattice(self, onset: np.ndarray) -> None:
+        """The onset lattice: its first index, the log mass of each point and of the tails."""
+        step = self.onset_step
+        lo = int(np.floor((onset[:, 0] - _NODES * onset[:, 1]).min() / step))
+        hi = int(np.ceil((onset[:, 0] + _HORIZON * onset[:, 1]).max() / step))
+        hi = min(hi, lo + _MAX_LATTICE)
+        edges = (np.arange(lo, hi + 1) + 0.5) * step  # upper edge of each lattice cell
+        cdf = stats.t.cdf((edges - onset[:, :1]) / onset[:, 1:2], onset[:, 2:3])  # (K, n)
+        # Each class's lattice starts _NODES scales before its mean: the mass before is its
+        # first point's (no hypotheses of negligible prior).
+        first = edges[None, :] < (onset[:, :1] - _NODES * onset[:, 1:2])
+        cdf = np.where(first, 0.0, cdf)
+        mass = np.diff(np.concatenate([np.zeros((len(onset), 1)), cdf], axis=1), axis=1)
+        tail = 1.0 - np.concatenate([np.zeros((len(onset), 1)), cdf], axis=1)  # mass >= i
+        with np.errstate(divide="ignore"):
+            self._log_mass = np.log(np.maximum(mass, 0.0))
+            self._log_tail = np.log(np.maximum(tail, 1e-300))
+        self._lattice_lo = lo
 
     @property
     def n_classes(self) -> int:
         """Number of classes."""
-        return len(self._onsets)
+        return len(self.rates)
 
-    def _log_survival(self, t: float) -> np.ndarray:
-        """Log-probability that the onset is after t, per class, shape (n_classes,)."""
-        out = self._survival.get(t)
-        if out is None:
-            x = special.log_ndtr((self._onset_table - t) * self._scale) + self._log_weight
-            top = x.max(axis=1)
-            out = np.log(np.exp(x - top[:, None]).sum(axis=1)) + top
-            if len(self._survival) > 100_000:
-                self._survival.clear()
-            self._survival[t] = out
-        return out
+    def initial_state(self) -> FilterState:
+        """The state before any sample: every hypothesis waiting."""
+        k = self.n_classes
+        klass = np.repeat(np.arange(k), 2)
+        log_w = np.zeros(2 * k)
+        log_w[0::2] = self._log_tail[:, 0]  # all onsets to come
+        log_w[1::2] = -np.inf
+        zero = np.zeros(2 * k)
+        return FilterState(klass, zero, zero, log_w, np.zeros(k), self._lattice_lo, 0)
 
-    def moves(self, dt: float) -> tuple[np.ndarray, np.ndarray]:
-        """Transitions of the moving states and the landing of a start, for a step ``dt``.
-
-        Args:
-            dt: Time step, in [s] (> 0).
-
-        Returns:
-            ``T`` of shape (n_classes, n_states, n_states), ``T[k, j, l] = p(s_l | s_j)``, rows
-            summing to 1 and zero below the diagonal; and the landing distribution of a movement
-            that starts during the step, shape (n_classes, n_states).
-        """
-        trans, land, _, _ = self._moves_and_band(dt)
-        return trans, land
-
-    def _moves_and_band(self, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """:meth:`moves`, the band of T over all the states, and the landing's nonzero head.
-
-        ``band[b].reshape(K, S + 1)[k, 1 + j] = T[k, j, j + b]``, shape (B, K * (S + 1)); zero
-        in the waiting state's column and past the end of each row, so that
-        :func:`_banded_product` of the flattened states never mixes two classes. The head is
-        the landing's first columns, up to its last nonzero one.
-        """
-        key = max(int(round(dt / self.resolution)), 0)
-        if key not in self._moves:
-            step = key * self.resolution
-            s = self.s_grid
-            trans = np.stack([spread(s[:, None] + step * r, s).mean(axis=1) for r in self._rates])
-            land = np.stack([spread(0.5 * step * r, s).mean(axis=0) for r in self._rates])
-            n = len(s)
-            offsets = np.arange(n)[None, :] - np.arange(n)[:, None]  # l - j
-            width = int(offsets[np.any(trans > 0, axis=0)].max()) + 1
-            band = np.zeros((width, len(trans), n + 1))
-            for b in range(width):
-                band[b, :, 1 : n + 1 - b] = np.diagonal(trans, offset=b, axis1=1, axis2=2)
-            head = land[:, : int(np.flatnonzero(land.any(axis=0))[-1]) + 1]
-            self._moves[key] = (trans, land, band.reshape(width, -1), head)
-        return self._moves[key]
-
-    def log_prior(self, t: float) -> np.ndarray:
-        """Log-probability of each state at a first sample's time ``t`` in [s], (n_classes, S)."""
-        if t not in self._priors:
-            if len(self._priors) > 64:
-                self._priors.clear()
-            self._priors[t] = self._log_prior(t)
-        return self._priors[t]
-
-    def _log_prior(self, t: float) -> np.ndarray:
-        out = np.empty((self.n_classes, len(self.s_grid) + 1))
-        for k, (o, r, bw) in enumerate(
-            zip(self._onsets, self._rates, self._bandwidth, strict=True)
-        ):
-            waiting = special.ndtr((o - t) / bw)  # per profile
-            moving = spread(np.clip((t - o) * r, 0.0, 1.0), self.s_grid)  # (n_p, n_s)
-            out[k, 0] = waiting.mean()
-            out[k, 1:] = ((1.0 - waiting)[:, None] * moving).mean(axis=0)
-        return np.log(np.maximum(out, _TINY))
-
-    def log_density(self, y: np.ndarray, any_missing: bool) -> np.ndarray:
-        """Log-density of each sample in each state, shape (n_steps, n_classes, S)."""
-        return self.emission.log_density_grid(y, any_missing).transpose(1, 2, 0)
-
-    def step(
+    def run(
         self,
-        log_alpha: np.ndarray | None,
-        t_prev: float | None,
-        t: float,
-        log_density: np.ndarray,
-        missing: bool,
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """One prediction and update of the per-class filters.
+        state: FilterState,
+        t: np.ndarray,
+        y: np.ndarray,
+        any_missing: bool,
+        grid: np.ndarray | None = None,
+    ) -> FilterOutput:
+        """Take in a run of samples, in chunks that end where pruning is due.
 
         Args:
-            log_alpha: Previous log-posterior over the states, shape (n_classes, S) (rows
-                log-sum to 0), or ``None`` at the first sample.
-            t_prev: Time of the previous sample, in [s] (``None`` at the first).
-            t: Time of this sample, in [s].
-            log_density: The sample's log-density per class and state, (n_classes, S).
-            missing: Nothing of the sample was observed: its log-likelihood is exactly 0.
+            state: The state before the samples.
+            t: Times, shape (n,), in [s] since t0, after the state's.
+            y: Samples, shape (n, n_dims); NaN entries missing.
+            any_missing: Whether y may hold NaN.
+            grid: The library's phase grid, shape (n_phase,), to report the per-class phase
+                posteriors on; None skips them.
 
         Returns:
-            The new log-posterior, shape (n_classes, S), and the sample's log-likelihood given
-            the previous samples per class, shape (n_classes,).
+            The new state, the increments, the phase moments and the grid posteriors.
         """
-        if log_alpha is None or t_prev is None:
-            log_pred = self.log_prior(t)
-        else:
-            log_pred = self._log_predicted(log_alpha, t_prev, t)
-        joint = log_pred + log_density
-        top = np.maximum.reduce(joint, axis=1, keepdims=True)
-        terms = np.exp(np.maximum(joint - top, _EXP_FLOOR))
-        increment = np.log(np.add.reduce(terms, axis=1)) + top[:, 0]
-        posterior = joint - increment[:, None]
-        if missing:
-            increment = np.zeros_like(increment)
-        return posterior, increment
+        parts = []
+        start = 0
+        while start < len(t):
+            room = 1 if state.n_seen == 0 else self.prune_every - state.n_seen % self.prune_every
+            stop = min(start + room, len(t))
+            state, *out = self._chunk(state, t[start:stop], y[start:stop], any_missing, grid)
+            parts.append(out)
+            start = stop
+        inc, mom, post = (
+            np.concatenate(p) if p[0] is not None else None for p in zip(*parts, strict=True)
+        )
+        assert inc is not None and mom is not None
+        return FilterOutput(state, inc, mom, post)
 
-    def _log_predicted(self, log_alpha: np.ndarray, t_prev: float, t: float) -> np.ndarray:
-        """Log-probability of each state at t given the posterior at t_prev, (n_classes, S)."""
-        _, _, band, land = self._moves_and_band(t - t_prev)
-        hazard = -np.expm1(self._log_survival(t) - self._log_survival(t_prev))
-        hazard = np.minimum(np.maximum(hazard, 0.0), 1.0)[:, None]  # np.clip, minus its wrapper
-        top = np.maximum.reduce(log_alpha, axis=1, keepdims=True)
-        a = np.exp(log_alpha - top)
-        # The moving states' a[:, 1:] @ T (the band is 0 in the waiting state's column),
-        # elementwise (no BLAS: threaded BLAS crawls on a loaded machine, and elementwise sums
-        # give the same bits for any batch size).
-        pred = _banded_product(a.reshape(-1), band).reshape(a.shape)
-        np.multiply(a[:, :1], 1.0 - hazard, out=pred[:, :1])
-        pred[:, 1 : 1 + land.shape[1]] += a[:, :1] * hazard * land  # the rest of it is 0
-        np.maximum(pred, _TINY, out=pred)
-        np.log(pred, out=pred)
-        pred += top
-        return pred
+    def _chunk(
+        self,
+        state: FilterState,
+        t: np.ndarray,
+        y: np.ndarray,
+        any_missing: bool,
+        grid: np.ndarray | None,
+    ) -> tuple[FilterState, np.ndarray, np.ndarray, np.ndarray | None]:
+        """Samples up to the next pruning: activation, densities, sums, moments, pruning."""
+        state = self._activate(state, float(t[0]), float(t[-1]))
+        starts = state.starts
+        n_s = len(self.s_grid) - 1
+        s = np.minimum(np.maximum((t[:, None] - state.onset) * state.rate, 0.0), 1.0)
+        s[:, starts + 1] = 1.0  # the "done" lumps
+        dens = self.emission.log_density(y, s * n_s, any_missing, state.klass[None, :])
+        lw = np.cumsum(dens, axis=0)
+        lw += state.log_w
+        top = np.maximum.reduceat(lw, starts, axis=1)  # (n, K)
+        w = np.exp(lw - top[:, state.klass])
+        total = np.add.reduceat(w, starts, axis=1)
+        log_total = np.log(total) + top
+        inc = np.diff(np.concatenate([state.log_total[None], log_total]), axis=0)
+        w /= total[:, state.klass]
+        phase = self._phase(s, state.klass)
+        wp = w * phase
+        moments = np.stack(
+            [np.add.reduceat(wp, starts, axis=1), np.add.reduceat(wp * phase, starts, axis=1)],
+            axis=2,
+        )
+        post = None if grid is None else self._on_grid(phase, w, state.klass, grid)
+        new = replace(state, log_w=lw[-1], log_total=log_total[-1], n_seen=state.n_seen + len(t))
+        if new.n_seen % self.prune_every == 0 or new.n_seen == 1:
+            new = self._pruned(new, float(t[-1]))
+        return new, inc, moments, post
 
-    def on_phase_grid(self, log_alpha: np.ndarray) -> np.ndarray:
-        """Posteriors over the states as posteriors over the library's phase grid.
+    def _activate(self, state: FilterState, t_first: float, t_last: float) -> FilterState:
+        """Hypotheses of the onsets up to ``t_last`` added (those over by ``t_first`` to done)."""
+        nxt = state.next_onset
+        last = min(int(np.floor(t_last / self.onset_step)), self._lattice_lo + self._n_lattice - 1)
+        if last < nxt:
+            return state
+        k, m = self.n_classes, self.rates.shape[1]
+        idx = np.arange(nxt, last + 1) - self._lattice_lo
+        o = (idx + self._lattice_lo) * self.onset_step  # (A,)
+        starts = state.starts
+        log_wait = state.log_w[starts] - self._log_tail[:, nxt - self._lattice_lo]  # (K,)
+        log_w = self._log_mass[:, idx, None] + self.log_rate_prior[:, None, :]
+        log_w = log_w + log_wait[:, None, None]  # (K, A, M)
+        over = (t_first - o)[None, :, None] * self.rates[:, None, :] >= 1.0
+        log_done = state.log_w.copy()
+        tail = self._log_tail[:, last + 1 - self._lattice_lo]
+        log_done[starts] = tail + log_wait
+        done = np.where(over, log_w, -np.inf).reshape(k, -1)
+        log_done[starts + 1] = np.logaddexp(log_done[starts + 1], _logsumexp_rows(done))
+        keep = ~over.reshape(-1) & np.isfinite(log_w.reshape(-1))
+        new_w = log_w.reshape(-1)[keep]
+        new_k = np.repeat(np.arange(k), len(o) * m)[keep]
+        new_o = np.broadcast_to(o[None, :, None], (k, len(o), m)).reshape(-1)[keep]
+        new_r = np.broadcast_to(self.rates[:, None, :], (k, len(o), m)).reshape(-1)[keep]
+        at = np.searchsorted(state.klass, new_k, side="right")  # after each class's entries
+        return FilterState(
+            np.insert(state.klass, at, new_k),
+            np.insert(state.onset, at, new_o),
+            np.insert(state.rate, at, new_r),
+            np.insert(log_done, at, new_w),
+            state.log_total,
+            last + 1,
+            state.n_seen,
+        )
 
-        Args:
-            log_alpha: Log-posteriors over the states, shape (n_steps, n_classes, S).
+    @property
+    def _n_lattice(self) -> int:
+        return int(self._log_mass.shape[1])
 
-        Returns:
-            Posteriors on the phase grid, shape (n_phase, n_steps, n_classes).
-        """
-        n, k, _ = log_alpha.shape
-        weight = np.exp(log_alpha)[:, :, None, :] * self._grid_shares  # (n, K, 2, S)
-        cached_n, index = self._grid_index
-        if cached_n != n:
-            base = (np.arange(n * k) * self._n_phase).reshape(n, k, 1, 1)
-            index = (base + self._grid_cells).ravel()
-            self._grid_index = (n, index)
-        out = np.bincount(index, weight.ravel(), minlength=n * k * self._n_phase)
-        return np.asarray(out.reshape(n, k, self._n_phase).transpose(2, 0, 1))
+    def _pruned(self, state: FilterState, t: float) -> FilterState:
+        """Finished hypotheses merged into done, unlikely ones dropped (the lumps stay)."""
+        starts = state.starts
+        lump = np.zeros(len(state.klass), dtype=bool)
+        lump[starts], lump[starts + 1] = True, True
+        over = ~lump & ((t - state.onset) * state.rate >= 1.0)
+        log_w = state.log_w.copy()
+        k = self.n_classes
+        finished = np.full(k, -np.inf)
+        if np.any(over):
+            finished = _segment_logsumexp(np.where(over, log_w, -np.inf), starts)
+            log_w[starts + 1] = np.logaddexp(log_w[starts + 1], finished)
+        best = np.maximum.reduceat(log_w, starts)
+        keep = lump | (~over & (log_w >= (best - self.prune)[state.klass]))
+        out = state.log_total < state.log_total.max() - self.out_of_race
+        if np.any(out):  # those keep their `beam` best
+            order = np.lexsort((-log_w, state.klass))
+            rank = np.empty(len(order), dtype=np.intp)
+            rank[order] = np.arange(len(order)) - starts[state.klass[order]]
+            keep &= lump | ~out[state.klass] | (rank < self.beam + 2)
+        return FilterState(
+            state.klass[keep],
+            state.onset[keep],
+            state.rate[keep],
+            log_w[keep],
+            state.log_total,
+            state.next_onset,
+            state.n_seen,
+        )
+
+    def _phase(self, s: np.ndarray, klass: np.ndarray) -> np.ndarray:
+        """``I_{a,b}(s)`` of each entry's class by interpolation on the grid, s (n, n_entries)."""
+        n_s = len(self.s_grid) - 1
+        u = s * n_s
+        lo = np.minimum(u.astype(np.intp), n_s - 1)
+        row = lo + klass * (n_s + 1)
+        flat = self.class_phases.reshape(-1)  # row k * n_states + j
+        low = np.take(flat, row)
+        return np.asarray(low + (u - lo) * (np.take(flat, row + 1) - low))
+
+    def _on_grid(
+        self, phase: np.ndarray, w: np.ndarray, klass: np.ndarray, grid: np.ndarray
+    ) -> np.ndarray:
+        """Per-class posteriors on the library's grid, (n, K, n_phase), from the entries'."""
+        n, j = len(phase), len(grid)
+        lo, frac = neighbours(phase, grid)
+        base = (np.arange(n)[:, None] * self.n_classes + klass) * j
+        index = np.concatenate([base + lo, base + lo + 1], axis=1).ravel()
+        weight = np.concatenate([w * (1.0 - frac), w * frac], axis=1).ravel()
+        out = np.bincount(index, weight, minlength=n * self.n_classes * j)
+        return out.reshape(n, self.n_classes, j)
 
 
-def _banded_product(x: np.ndarray, band: np.ndarray) -> np.ndarray:
-    """``out[i] = sum_b x[i - b] band[b, i - b]``, summed in the order of b.
+def _segment_logsumexp(x: np.ndarray, starts: np.ndarray) -> np.ndarray:
+    """Log-sum-exp of each segment of x (all of whose segments hold an entry), (n_segments,)."""
+    top = np.maximum.reduceat(x, starts)
+    safe = np.where(np.isfinite(top), top, 0.0)
+    seg = np.repeat(np.arange(len(starts)), np.diff(np.append(starts, len(x))))
+    with np.errstate(divide="ignore"):
+        return np.asarray(np.log(np.add.reduceat(np.exp(x - safe[seg]), starts)) + safe)
 
-    The product of x with the matrix whose b-th superdiagonal is ``band[b]`` (terms from before
-    the start of x count as 0).
 
-    Args:
-        x: shape (n,).
-        band: shape (n_band, n).
+def _logsumexp_rows(x: np.ndarray) -> np.ndarray:
+    """Log-sum-exp of each row of (K, m) (-inf for an empty or all -inf row)."""
+    if x.shape[1] == 0:
+        return np.full(x.shape[0], -np.inf)
+    top = x.max(axis=1)
+    safe = np.where(np.isfinite(top), top, 0.0)
+    with np.errstate(divide="ignore"):
+        return np.asarray(np.log(np.exp(x - safe[:, None]).sum(axis=1)) + safe)
 
-    Returns:
-        shape (n,).
-    """
-    width, n = band.shape
-    pad = width - 1
-    terms = np.zeros((width, n + pad))
-    np.multiply(x, band, out=terms[:, pad:])
-    # A view whose row stride is one element less than the buffer's: its row b is the
-    # buffer's row b shifted right by b, zeros (the padding) shifted in.
-    shifted = np.ndarray(
-        (width, n),
-        buffer=terms,
-        offset=pad * terms.itemsize,
-        strides=((n + pad - 1) * terms.itemsize, terms.itemsize),
-    )
-    return np.add.reduce(shifted, axis=0)
+
+def _predictive(values: np.ndarray, floor: float) -> tuple[float, float, float]:
+    """Location, scale and degrees of freedom of the Student-t predictive of a new value."""
+    n = len(values)
+    if n < 2:
+        return float(values[0]), floor, 1.0
+    scale = float(np.std(values, ddof=1)) * np.sqrt(1.0 + 1.0 / n)
+    return float(np.mean(values)), max(scale, floor), float(n - 1)
 
 
 def _onsets_and_rates(model: ProMP) -> tuple[np.ndarray, np.ndarray]:

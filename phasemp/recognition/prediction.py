@@ -46,7 +46,8 @@ class Prediction:
         cov: Predicted covariance of the movement (without observation noise), shape
             (n_future, n_dims, n_dims).
         samples: Trajectories drawn from the conditioned model, (n_samples, n_future, n_dims).
-        profile: The observed movement's refitted phase profile.
+        profile: The observed movement's refitted phase profile, on the clock of the
+            observed times.
         observed_phase: Estimated phase of each observed sample, shape (n_obs,), in [0, 1].
         model: The class's ProMP conditioned on the observed samples.
     """
@@ -74,6 +75,8 @@ def predict(
     n_samples: int = 0,
     rng: RNG = None,
     phase_estimate: ArrayLike | PhaseEstimateFunction | None = None,
+    *,
+    t0: float | None = None,
 ) -> Prediction:
     """Predict the rest of a partially observed movement.
 
@@ -88,6 +91,9 @@ def predict(
         n_samples: Number of trajectories to draw from the conditioned model.
         rng: Random generator or seed (for the samples).
         phase_estimate: Phase estimates for method "estimate" (see MovementLibrary.recognize).
+        t0: The recording's clock origin on the clock of ``t_obs``, in [s] (see
+            MovementLibrary.recognize); default: ``t_obs[0]``. The returned times and profile
+            are on the clock of ``t_obs``.
 
     Returns:
         The prediction.
@@ -95,7 +101,7 @@ def predict(
     Raises:
         UnknownNameError: An unknown label or method.
         InvalidDemonstrationError: Malformed observations.
-        InvalidParameterError: A negative n_samples.
+        InvalidParameterError: A negative n_samples, a non-finite t0.
     """
     if isinstance(library_or_promp, ProMP):
         library = MovementLibrary([(label or "model", library_or_promp)])
@@ -112,14 +118,18 @@ def predict(
             f"expected t_obs of shape (n_obs,) with n_obs >= 2, got shape {t_arr.shape}"
         )
     y_arr = np.asarray(y_obs, dtype=float)
-    result = library.recognize(t_arr, y_arr, method, phase_estimate)
+    result = library.recognize(t_arr, y_arr, method, phase_estimate, t0=t0, phase_posteriors=True)
+    origin = float(t_arr[0]) if t0 is None else float(t0)
     label = result.label if label is None else label
     model = library.model(label)
     k = library.labels.index(label)
     phase_est = result.class_phase_mean()[:, k]
-    posterior = result.class_phase_posterior[:, k]
-    profile = profile_from_phase_posterior(model, t_arr, posterior, library.phase_grid)
-    conditioned = _condition_on_samples(model, profile.phase(t_arr), y_arr)
+    posterior = result.class_phase_posterior
+    assert posterior is not None
+    since = t_arr - origin  # the recording's clock, which the model's profiles use
+    fitted = profile_from_phase_posterior(model, since, posterior[:, k], library.phase_grid)
+    conditioned = _condition_on_samples(model, fitted.phase(since), y_arr)
+    profile = fitted.with_shifts(fitted.delta1 + origin, fitted.delta2 + origin)
     if t_future is None:
         dt = float(np.median(np.diff(t_arr)))
         t_fut = t_arr[-1] + dt * np.arange(1, int(np.floor((profile.t_end - t_arr[-1]) / dt)) + 1)

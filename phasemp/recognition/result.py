@@ -11,12 +11,13 @@ import numpy as np
 __all__ = ["METHODS", "PhaseEstimateFunction", "RecognitionResult", "StreamUpdate"]
 
 METHODS = ("estimate", "filter", "integral")
-"""Recognition methods: Eq. 11, the phase filter, Eq. 9-10."""
+"""Recognition methods: Eq. 11, the timing filter, Eq. 9-10."""
 
 PhaseEstimateFunction = Callable[[np.ndarray, np.ndarray], np.ndarray]
-"""A causal phase estimator: ``(t (n_steps,) [s], y (n_steps, n_dims)) -> phase (n_steps,)``.
+"""A causal phase estimator: ``(t (n_steps,) [s] since t0, y (n_steps, n_dims)) -> phase``.
 
-Entry n may depend on samples 0..n only; NaN means "no estimate" for that sample."""
+Entry n may depend on samples 0..n only; it is in [0, 1], or NaN (or inf) for "no estimate"
+for that sample."""
 
 
 class StreamUpdate(NamedTuple):
@@ -24,10 +25,10 @@ class StreamUpdate(NamedTuple):
 
     class_posterior: np.ndarray
     """p(class | samples so far), shape (n_classes,)."""
-    phase_map: float
-    """Most likely grid phase of the last sample, in [0, 1]."""
     phase_mean: float
-    """Posterior mean phase of the last sample, in [0, 1]."""
+    """Posterior mean phase of the last sample, mixed over the classes, in [0, 1]."""
+    phase_std: float
+    """Posterior standard deviation of the phase of the last sample, in units of phase."""
 
 
 @dataclass(frozen=True)
@@ -36,23 +37,25 @@ class RecognitionResult:
 
     Attributes:
         labels: Class labels, in the library's order, length n_classes.
-        t: Sample times, shape (n_steps,), in [s].
+        t: Sample times, shape (n_steps,), in [s] on the caller's clock.
         phase_grid: The library's phase grid, shape (n_phase,).
-        log_evidence: Running log-likelihood of the samples so far plus the log prior, per class
-            (each sample's term floored, see :class:`MovementLibrary`), shape (n_steps,
-            n_classes), in nats.
+        log_evidence: Running log-likelihood of the samples so far plus the log prior, per class,
+            shape (n_steps, n_classes), in nats.
         class_posterior: p(class | samples 0..n), shape (n_steps, n_classes), rows sum to 1.
-        class_phase_posterior: p(phase_j | sample n, class) (for "filter": given samples
-            0..n; for "estimate": the estimate split onto its two grid neighbours), shape
-            (n_steps, n_classes, n_phase), rows sum to 1.
+        class_phase_moments: Mean and second moment of p(phase | samples, class) (for
+            "filter" given samples 0..n, otherwise given sample n), shape (n_steps, n_classes,
+            2).
+        phase_mean: Posterior mean phase, the class means weighted by the class posterior
+            (Eq. 10), shape (n_steps,), in [0, 1].
+        phase_std: Its posterior standard deviation, shape (n_steps,).
+        class_phase_posterior: p(phase_j | samples, class) on the grid (for "estimate": the
+            estimate split onto its two grid neighbours), shape (n_steps, n_classes, n_phase),
+            rows sum to 1; None unless asked for (``phase_posteriors=True``).
         phase_posterior: p(phase_j | samples), the per-class posteriors weighted by the class
-            posterior (Eq. 10, normalised over the grid), shape (n_steps, n_phase).
-        phase_map: Grid phase of largest posterior, shape (n_steps,), in [0, 1].
-        phase_mean: Posterior mean phase, shape (n_steps,), in [0, 1].
-
-    For method "filter", ``phase_map`` and ``phase_mean`` are the running maxima of those
-    quantities (nondecreasing: the filter's phase never runs backwards); its posterior itself can
-    shift back by a little when a sample favours the low end of the predicted phases.
+            posterior (Eq. 10, normalised over the grid), shape (n_steps, n_phase); None
+            unless asked for.
+        phase_map: Grid phase of largest ``phase_posterior``, shape (n_steps,); None unless
+            asked for.
     """
 
     labels: tuple[str, ...]
@@ -60,10 +63,12 @@ class RecognitionResult:
     phase_grid: np.ndarray
     log_evidence: np.ndarray
     class_posterior: np.ndarray
-    class_phase_posterior: np.ndarray
-    phase_posterior: np.ndarray
-    phase_map: np.ndarray
+    class_phase_moments: np.ndarray
     phase_mean: np.ndarray
+    phase_std: np.ndarray
+    class_phase_posterior: np.ndarray | None = None
+    phase_posterior: np.ndarray | None = None
+    phase_map: np.ndarray | None = None
 
     @property
     def predicted_labels(self) -> list[str]:
@@ -77,10 +82,9 @@ class RecognitionResult:
 
     def class_phase_mean(self) -> np.ndarray:
         """Posterior mean phase per class, shape (n_steps, n_classes), in [0, 1]."""
-        return np.asarray(self.class_phase_posterior @ self.phase_grid)
+        return np.asarray(self.class_phase_moments[..., 0])
 
     def class_phase_std(self) -> np.ndarray:
         """Posterior standard deviation of the phase per class, (n_steps, n_classes)."""
-        mean = self.class_phase_mean()
-        second = self.class_phase_posterior @ self.phase_grid**2
+        mean, second = self.class_phase_moments[..., 0], self.class_phase_moments[..., 1]
         return np.asarray(np.sqrt(np.maximum(second - mean**2, 0.0)))

@@ -1,12 +1,15 @@
 """Recognition of a movement and its phase, sample by sample (paper Eq. 9-11).
 
 :class:`RecognitionStream` is the one implementation of recognition (docs/design.md, "Movement
-recognition" and "Phase recognition"), and it owns its state (the running evidence, the filter's
-posterior, the phase estimator's window): :meth:`MovementLibrary.recognize
-<phasemp.recognition.library.MovementLibrary.recognize>` feeds a whole trajectory to a new stream
-in one vectorised call, :meth:`RecognitionStream.update` feeds one sample; both run the same code,
-so they give the same numbers. The per-sample terms come from the library's precomputed
-:class:`~phasemp.recognition.evidence.Evidence`.
+recognition" and "Phase recognition"), and it owns its state (the running evidence, the timing
+filter's posterior, the clock origin, the phase estimator's window):
+:meth:`MovementLibrary.recognize <phasemp.recognition.library.MovementLibrary.recognize>` feeds
+a whole trajectory to a new stream in one vectorised call, :meth:`RecognitionStream.update`
+feeds one sample; both run the same code, so they give the same numbers. The per-sample terms
+come from the library's precomputed :class:`~phasemp.recognition.evidence.Evidence`.
+
+An update is all or nothing: bad input, or an estimator that raises or returns the wrong
+shape, raises before anything of the stream changes.
 """
 
 from __future__ import annotations
@@ -19,7 +22,8 @@ from numpy.typing import ArrayLike
 
 from phasemp.demonstration import check_times
 from phasemp.errors import InvalidDemonstrationError, InvalidParameterError, UnknownNameError
-from phasemp.recognition.evidence import Evidence
+from phasemp.recognition.evidence import Evidence, Terms
+from phasemp.recognition.phase_filter import FilterState
 from phasemp.recognition.result import (
     METHODS,
     PhaseEstimateFunction,
@@ -31,27 +35,16 @@ __all__ = ["RecognitionStream"]
 
 
 class _Step(NamedTuple):
-    """What one run of samples produced (grid-first layouts, as the observation model's)."""
+    """What one run of samples produced."""
 
-    t: np.ndarray  # (n,) [s]
+    t: np.ndarray  # (n,) [s], the caller's clock
     log_evidence: np.ndarray  # (n, K) running log-likelihood plus log prior
-    class_phase: np.ndarray  # (n_phase, n, K) or (n_phase, n, 1) when shared by the classes
+    moments: np.ndarray  # (n, K, 2)
     class_posterior: np.ndarray  # (n, K)
-    phase_posterior: np.ndarray  # (n_phase, n)
-    phase_map: np.ndarray  # (n,)
     phase_mean: np.ndarray  # (n,)
-
-    def last(self) -> _Step:
-        """The step of the last sample alone."""
-        return _Step(
-            self.t[-1:],
-            self.log_evidence[-1:],
-            self.class_phase[:, -1:],
-            self.class_posterior[-1:],
-            self.phase_posterior[:, -1:],
-            self.phase_map[-1:],
-            self.phase_mean[-1:],
-        )
+    phase_std: np.ndarray  # (n,)
+    class_phase: np.ndarray | None  # (n, K, n_phase)
+    phase_posterior: np.ndarray | None  # (n, n_phase)
 
 
 class RecognitionStream:
@@ -59,14 +52,22 @@ class RecognitionStream:
 
     Args:
         evidence: The library's precomputed per-sample terms.
-        method: "integral" (Eq. 9-10), "estimate" (Eq. 11) or "filter" (the phase filter of
+        method: "integral" (Eq. 9-10), "estimate" (Eq. 11) or "filter" (the timing filter of
             :mod:`phasemp.recognition.phase_filter`).
         phase_estimate: For "estimate": a causal :data:`PhaseEstimateFunction` (such as a
             fitted :class:`~phasemp.recognition.phase_estimator.PhaseEstimator`) called with all
-            samples seen so far (only the last ``phase_estimate.window`` of them if it has an
-            integer attribute ``window``: it must then look no further back; for one new
-            sample its ``estimate_latest(t, y) -> float``, if it has one), or ``None`` to
-            pass ``phase`` to every :meth:`update`.
+            samples seen so far, their times since ``t0`` (only the last
+            ``phase_estimate.window`` of them if it has an integer attribute ``window``: it
+            must then look no further back; for one new sample its ``estimate_latest(t, y) ->
+            float``, if it has one), or ``None`` to pass ``phase`` to every :meth:`update`.
+        t0: The time, on the stream's clock, at which the recording starts in the sense of the
+            training recordings (their ``t = 0``, e.g. the go signal), in [s]; default: the
+            time of the first sample. Every method reads times as ``t - t0``: "integral" and
+            "estimate" assume the movement's timing after t0 is that of the training
+            recordings; "filter" only that its onset comes after t0 as the training onsets
+            did, and keeps waiting at phase 0 as long as the samples rest.
+        phase_posteriors: Also compute the per-class phase posteriors on the grid (and the MAP
+            phase) of every sample; off, only their means and deviations are computed.
     """
 
     def __init__(
@@ -74,6 +75,9 @@ class RecognitionStream:
         evidence: Evidence,
         method: str = "integral",
         phase_estimate: PhaseEstimateFunction | None = None,
+        *,
+        t0: float | None = None,
+        phase_posteriors: bool = False,
     ) -> None:
         if method not in METHODS:
             raise UnknownNameError(
@@ -87,16 +91,14 @@ class RecognitionStream:
         self.evidence = evidence
         self.method = method
         self.phase_estimate = phase_estimate
+        self.phase_posteriors = bool(phase_posteriors)
+        self._t0 = None if t0 is None else _finite_time(t0, "t0")
         self._cum = evidence.log_prior.copy()
-        self._alpha: np.ndarray | None = None
-        self._reported = (0.0, 0.0)  # the filter's last reported phase MAP and mean
+        self._filter: FilterState = evidence.phase_filter.initial_state()
         self._t_last: float | None = None
         self._n_samples = 0
-        self._t_hist: list[np.ndarray] = []  # kept only for a phase estimator
-        self._y_hist: list[np.ndarray] = []
+        self._history = (np.empty(0), np.empty((0, evidence.n_dims)))  # for an estimator only
         self._last: _Step | None = None
-        self._sample_shape = (evidence.n_dims,)
-        self._grid_column = evidence.phase_grid[:, None]
 
     @property
     def labels(self) -> tuple[str, ...]:
@@ -109,9 +111,28 @@ class RecognitionStream:
         return self._n_samples
 
     @property
+    def t0(self) -> float | None:
+        """The clock origin in [s] (None before the first sample when not given)."""
+        return self._t0
+
+    @property
     def last(self) -> RecognitionResult | None:
         """The posteriors after the latest sample (None before any)."""
-        return None if self._last is None else self._result(self._last.last())
+        if self._last is None:
+            return None
+        last = self._last
+        return self._result(
+            _Step(
+                last.t[-1:],
+                last.log_evidence[-1:],
+                last.moments[-1:],
+                last.class_posterior[-1:],
+                last.phase_mean[-1:],
+                last.phase_std[-1:],
+                None if last.class_phase is None else last.class_phase[-1:],
+                None if last.phase_posterior is None else last.phase_posterior[-1:],
+            )
+        )
 
     def update(self, t: float, y: ArrayLike, phase: float | None = None) -> StreamUpdate:
         """Take in one sample.
@@ -119,32 +140,41 @@ class RecognitionStream:
         Args:
             t: Its time, in [s], later than the previous sample's.
             y: The sample, shape (n_dims,); NaN entries are missing (marginalised).
-            phase: Its phase estimate, in [0, 1], for method "estimate" without an estimator.
+            phase: Its phase estimate, in [0, 1] (NaN or inf: none), for method "estimate"
+                without an estimator.
 
         Returns:
-            The class posterior, shape (n_classes,), and the phase MAP and mean of the sample.
+            The class posterior, shape (n_classes,), and the phase's posterior mean and
+            standard deviation.
+
+        Raises:
+            InvalidDemonstrationError: A time that is not a number after the previous one, a
+                sample of the wrong shape or with an infinite entry.
+            InvalidParameterError: A phase that is not a number in [0, 1].
         """
-        y_arr = np.asarray(y, dtype=float)
-        if y_arr.shape != self._sample_shape:
-            raise InvalidDemonstrationError(
-                f"expected one sample y of shape ({self.evidence.n_dims},), got shape {y_arr.shape}"
-            )
-        t_f = float(t)
-        if not math.isfinite(t_f):
-            raise InvalidDemonstrationError(f"expected a finite t, got {t_f}")
+        t_f = _finite_time(t, "t")
         if self._t_last is not None and t_f <= self._t_last:
             raise InvalidDemonstrationError(
                 f"expected a time after the previous sample's t = {self._t_last}, got {t_f}"
+            )
+        y_arr = _as_floats(y, "y", InvalidDemonstrationError)
+        if y_arr.shape != (self.evidence.n_dims,):
+            raise InvalidDemonstrationError(
+                f"expected one sample y of shape ({self.evidence.n_dims},), got shape {y_arr.shape}"
             )
         values = y_arr.tolist()
         if math.inf in values or -math.inf in values:
             raise InvalidDemonstrationError(
                 f"expected finite y (NaN for a missing value), got {values}"
             )
-        est = None if phase is None else np.array([float(phase)])
+        est = None
+        if phase is not None:
+            est = _as_floats(phase, "phase", InvalidParameterError).reshape(-1)
+            if est.shape != (1,):
+                raise InvalidParameterError(f"expected one phase estimate, got {phase!r}")
         out = self._step(np.array([t_f]), y_arr[None, :], est)
         return StreamUpdate(
-            out.class_posterior[0], float(out.phase_map[0]), float(out.phase_mean[0])
+            out.class_posterior[0], float(out.phase_mean[0]), float(out.phase_std[0])
         )
 
     def extend(
@@ -155,106 +185,98 @@ class RecognitionStream:
         Args:
             t: Times, shape (n_steps,), in [s], strictly increasing, after the previous sample.
             y: Samples, shape (n_steps, n_dims); NaN entries are missing (marginalised).
-            phase: Phase estimates, shape (n_steps,), in [0, 1] (NaN: none, the sample falls back
-                to the integral), for method "estimate" without an estimator.
+            phase: Phase estimates, shape (n_steps,), in [0, 1] (NaN or inf: none, the sample
+                falls back to the integral), for method "estimate" without an estimator.
 
         Returns:
             The posteriors after each of these samples.
+
+        Raises:
+            InvalidDemonstrationError: Times that are not strictly increasing numbers after the
+                previous sample, samples of the wrong shape or with infinite entries.
+            InvalidParameterError: Estimates that are not numbers in [0, 1] or of the wrong
+                shape.
         """
         t_arr, y_arr = self._checked(t, y)
-        est = None if phase is None else np.atleast_1d(np.asarray(phase, dtype=float))
-        if est is not None and est.shape != t_arr.shape:
-            raise InvalidParameterError(
-                f"expected phase estimates of shape {t_arr.shape}, got shape {est.shape}"
-            )
+        est = None
+        if phase is not None:
+            est = np.atleast_1d(_as_floats(phase, "phase", InvalidParameterError))
+            if est.shape != t_arr.shape:
+                raise InvalidParameterError(
+                    f"expected phase estimates of shape {t_arr.shape}, got shape {est.shape}"
+                )
         return self._result(self._step(t_arr, y_arr, est))
 
     def _step(self, t: np.ndarray, y: np.ndarray, est: np.ndarray | None) -> _Step:
-        """The shared per-sample code of update and extend (inputs checked)."""
+        """The shared code of update and extend (inputs checked); commits only at the end."""
+        t0 = float(t[0]) if self._t0 is None else self._t0
+        since = t - t0
         missing = np.isnan(y)
         any_missing = bool(np.logical_or.reduce(missing, axis=None))
         none_seen = np.logical_and.reduce(missing, axis=1) if any_missing else None
-        est = self._estimates(t, y, est)
+        est, history = self._estimates(since, y, est)
+        ev, grid = self.evidence, self.phase_posteriors
+        state = self._filter
         if self.method == "filter":
-            inc, phase_k = self._filter_terms(t, y, none_seen)
+            out = ev.phase_filter.run(state, since, y, any_missing, ev.phase_grid if grid else None)
+            terms, state = Terms(out.increment, out.moments, out.grid_posterior), out.state
+        elif est is None:
+            terms = ev.integral(since, y, any_missing, grid)
         else:
-            inc, phase_k = self.evidence.independent_terms(t, y, est, any_missing)
+            terms = ev.at_estimates(since, y, est, any_missing, grid)
+        inc = terms.increment
         if none_seen is not None:
             inc[none_seen] = 0.0  # nothing observed: the sample changes nothing
+        step = self._combine(t, inc, terms)
+        # Commit: nothing above changed the stream.
+        self._t0, self._filter, self._history = t0, state, history
+        self._cum = step.log_evidence[-1].copy()
         self._t_last = float(t[-1])
         self._n_samples += len(t)
-        self._last = self._combine(t, inc, phase_k)
-        return self._last
+        self._last = step
+        return step
 
-    # ------------------------------------------------------------------ per-sample terms
-    # Each returns the samples' log-likelihood increments, shape (n_steps, n_classes), and the
-    # per-class phase posteriors, shape (n_phase, n_steps, n_classes) (grid first: see
-    # ObservationModel). The independent ones are the Evidence's; the filter's need its state.
-    def _filter_terms(
-        self, t: np.ndarray, y: np.ndarray, none_seen: np.ndarray | None
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """The forward filter of the phase, one sample after the other."""
-        filt = self.evidence.phase_filter
-        density = filt.log_density(y, none_seen is not None)  # (n, K, S)
-        inc = np.empty((len(t), filt.n_classes))
-        log_alpha = np.empty(density.shape)
-        t_prev = self._t_last
-        for n, t_n in enumerate(t.tolist()):
-            gone = none_seen is not None and bool(none_seen[n])
-            self._alpha, inc[n] = filt.step(self._alpha, t_prev, t_n, density[n], gone)
-            log_alpha[n] = self._alpha
-            t_prev = t_n
-        return inc, filt.on_phase_grid(log_alpha)
-
-    def _combine(self, t: np.ndarray, inc: np.ndarray, phase_k: np.ndarray) -> _Step:
-        """Floor the terms, accumulate the evidence, mix the per-class phase posteriors."""
-        lib = self.evidence
-        several = len(t) > 1  # else the running sums and maxima are the values themselves
-        top = np.maximum.reduce(inc, axis=1, keepdims=True)
-        cum = np.maximum(inc, top - lib.sample_log_floor)
+    def _combine(self, t: np.ndarray, inc: np.ndarray, terms: Terms) -> _Step:
+        """Accumulate the evidence, the class posterior, the mixed phase moments."""
+        cum = inc.copy()
         cum[0] += self._cum
-        if several:
+        if len(t) > 1:
             np.add.accumulate(cum, axis=0, out=cum)
-        self._cum = cum[-1].copy()
         odds = cum - np.maximum.reduce(cum, axis=1, keepdims=True)
-        post = np.exp(np.maximum(odds, -lib.max_log_odds, out=odds), out=odds)
+        post = np.exp(np.maximum(odds, -self.evidence.max_log_odds, out=odds), out=odds)
         post /= np.add.reduce(post, axis=1, keepdims=True)
-        if phase_k.shape[2] == 1:  # the same for every class
-            mixed = phase_k[:, :, 0] / np.add.reduce(phase_k[:, :, 0], axis=0)
-        else:
-            mixed = np.einsum("jnk,nk->jn", phase_k, post)
-            mixed /= np.add.reduce(mixed, axis=0)
-        phase_map = lib.phase_grid[mixed.argmax(axis=0)]
-        phase_mean = np.add.reduce(mixed * self._grid_column, axis=0)
-        if self.method == "filter":  # report running maxima: the phase never runs backwards
-            if several:
-                phase_map = np.maximum.accumulate(phase_map)
-                phase_mean = np.maximum.accumulate(phase_mean)
-            phase_map = np.maximum(phase_map, self._reported[0])
-            phase_mean = np.maximum(phase_mean, self._reported[1])
-            self._reported = (float(phase_map[-1]), float(phase_mean[-1]))
-        return _Step(t, cum, phase_k, post, mixed, phase_map, phase_mean)
+        mixed = np.add.reduce(terms.moments * post[..., None], axis=1)  # (n, 2)
+        mean = np.minimum(np.maximum(mixed[:, 0], 0.0), 1.0)
+        std = np.sqrt(np.maximum(mixed[:, 1] - mixed[:, 0] ** 2, 0.0))
+        phase_post = None
+        if terms.grid_posterior is not None:
+            phase_post = np.add.reduce(terms.grid_posterior * post[..., None], axis=1)
+            phase_post /= np.add.reduce(phase_post, axis=1, keepdims=True)
+        return _Step(t, cum, terms.moments, post, mean, std, terms.grid_posterior, phase_post)
 
     def _result(self, step: _Step) -> RecognitionResult:
-        phase_k = step.class_phase
-        if phase_k.shape[2] == 1:
-            phase_k = np.repeat(phase_k, self.evidence.n_classes, axis=2)
+        grid = self.evidence.phase_grid
+        phase_map = None
+        if step.phase_posterior is not None:
+            phase_map = grid[np.argmax(step.phase_posterior, axis=1)]
         return RecognitionResult(
             labels=self.evidence.labels,
             t=step.t,
-            phase_grid=self.evidence.phase_grid,
+            phase_grid=grid,
             log_evidence=step.log_evidence,
             class_posterior=step.class_posterior,
-            class_phase_posterior=np.transpose(phase_k, (1, 2, 0)),
-            phase_posterior=step.phase_posterior.T,
-            phase_map=step.phase_map,
+            class_phase_moments=step.moments,
             phase_mean=step.phase_mean,
+            phase_std=step.phase_std,
+            class_phase_posterior=step.class_phase,
+            phase_posterior=step.phase_posterior,
+            phase_map=phase_map,
         )
 
     # ------------------------------------------------------------------ input checks
     def _checked(self, t: ArrayLike, y: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
-        t_arr = np.atleast_1d(np.asarray(t, dtype=float))
-        y_arr = np.asarray(y, dtype=float)
+        t_arr = np.atleast_1d(_as_floats(t, "t", InvalidDemonstrationError))
+        y_arr = _as_floats(y, "y", InvalidDemonstrationError)
         d = self.evidence.n_dims
         if t_arr.ndim != 1 or len(t_arr) == 0:
             raise InvalidDemonstrationError(
@@ -278,33 +300,78 @@ class RecognitionStream:
             )
         return t_arr, y_arr
 
-    def _estimates(self, t: np.ndarray, y: np.ndarray, est: np.ndarray | None) -> np.ndarray | None:
+    def _estimates(
+        self, since: np.ndarray, y: np.ndarray, est: np.ndarray | None
+    ) -> tuple[np.ndarray | None, tuple[np.ndarray, np.ndarray]]:
+        """The estimates of the new samples (checked), and the estimator's new history."""
+        history = self._history
         if self.method != "estimate":
             if est is not None:
                 raise InvalidParameterError(
                     f"phase estimates are used by method 'estimate' only, not {self.method!r}"
                 )
-            return None
-        if est is not None:
-            return est
-        if self.phase_estimate is None:
-            raise InvalidParameterError(
-                "method 'estimate' needs phase estimates: give phase_estimate (an array of shape "
-                "(n_steps,) or a callable (t, y) -> phase), or pass phase= to update"
-            )
-        t_all = np.concatenate([*self._t_hist, t])
-        y_all = np.concatenate([*self._y_hist, y])
+            return None, history
+        if est is None:
+            if self.phase_estimate is None:
+                raise InvalidParameterError(
+                    "method 'estimate' needs phase estimates: give phase_estimate (an array of "
+                    "shape (n_steps,) or a callable (t, y) -> phase), or pass phase= to update"
+                )
+            est, history = self._call_estimator(since, y)
+        _check_estimates(est)
+        return est, history
+
+    def _call_estimator(
+        self, since: np.ndarray, y: np.ndarray
+    ) -> tuple[np.ndarray, tuple[np.ndarray, np.ndarray]]:
+        assert self.phase_estimate is not None
+        t_all = np.concatenate([self._history[0], since])
+        y_all = np.concatenate([self._history[1], y])
         window = getattr(self.phase_estimate, "window", None)
         if isinstance(window, int) and window > 0:  # it sees no further back: keep no more
-            keep = window + len(t)
+            keep = window + len(since)
             t_all, y_all = t_all[-keep:], y_all[-keep:]
-        self._t_hist, self._y_hist = [t_all], [y_all]
         latest = getattr(self.phase_estimate, "estimate_latest", None)
-        if len(t) == 1 and callable(latest):  # one new sample: only its phase is needed
-            return np.array([latest(t_all, y_all)], dtype=float)
-        out = np.asarray(self.phase_estimate(t_all, y_all), dtype=float)
-        if out.shape != t_all.shape:
-            raise InvalidParameterError(
-                f"expected the phase estimator to return shape {t_all.shape}, got {out.shape}"
+        if len(since) == 1 and callable(latest):  # one new sample: only its phase is needed
+            out = _as_floats(latest(t_all, y_all), "the estimator's phase", InvalidParameterError)
+            out = out.reshape(-1)
+            expected: tuple[int, ...] = (1,)
+        else:
+            out = _as_floats(
+                self.phase_estimate(t_all, y_all), "the estimator's phases", InvalidParameterError
             )
-        return out[-len(t) :]
+            expected = t_all.shape
+        if out.shape != expected:
+            raise InvalidParameterError(
+                f"expected the phase estimator to return shape {expected}, got {out.shape}"
+            )
+        return out[-len(since) :], (t_all, y_all)
+
+
+def _check_estimates(est: np.ndarray) -> None:
+    """Finite estimates must lie in [0, 1]; NaN and inf mean "no estimate"."""
+    bad = np.isfinite(est) & ~((est >= 0.0) & (est <= 1.0))
+    if np.any(bad):
+        i = int(np.flatnonzero(bad)[0])
+        raise InvalidParameterError(
+            f"expected phase estimates in [0, 1] (NaN or inf for none), got {est[i]} at sample {i}"
+        )
+
+
+def _finite_time(value: object, name: str) -> float:
+    """A finite time in [s] from a number."""
+    try:
+        out = float(value)  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        raise InvalidDemonstrationError(f"expected {name} a number in [s], got {value!r}") from None
+    if not math.isfinite(out):
+        raise InvalidDemonstrationError(f"expected a finite {name}, got {out}")
+    return out
+
+
+def _as_floats(value: object, name: str, error: type[Exception]) -> np.ndarray:
+    """``value`` as a float array, or ``error`` saying what came."""
+    try:
+        return np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise error(f"expected {name} numbers, got {value!r}") from None

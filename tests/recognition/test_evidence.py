@@ -11,7 +11,7 @@ def test_the_integral_matches_a_plain_loop_over_classes_and_phases(
     library: MovementLibrary, split: DemonstrationSplit, pairs
 ) -> None:
     demo = split.test[0]
-    lib = MovementLibrary(pairs(library), sample_log_floor=1e300)
+    lib = MovementLibrary(pairs(library), outlier_probability=0.0)
     res = lib.recognize(demo.t, demo.y)
     grid = lib.phase_grid
     expected = np.empty((len(demo.t), lib.n_classes))

@@ -58,17 +58,30 @@ def test_shapes_are_as_documented(library: MovementLibrary, run) -> None:
     y = library.models[0].sample(1, t=T, rng=0)[0]
     n, k, j = len(T), library.n_classes, len(library.phase_grid)
     for method in METHODS:
-        res = run(library, method, T, y, np.linspace(0, 1, n))
+        res = library.recognize(
+            T, y, method, np.linspace(0, 1, n) if method == "estimate" else None,
+            phase_posteriors=True,
+        )  # fmt: skip
         assert res.class_posterior.shape == (n, k)
         assert res.log_evidence.shape == (n, k)
         assert res.class_phase_posterior.shape == (n, k, j)
         assert res.phase_posterior.shape == (n, j)
-        assert res.phase_map.shape == res.phase_mean.shape == (n,)
+        assert res.phase_map is not None and res.phase_posterior is not None
+        assert res.class_phase_posterior is not None
+        assert res.phase_map.shape == res.phase_mean.shape == res.phase_std.shape == (n,)
+        assert res.class_phase_moments.shape == (n, k, 2)
         assert res.class_phase_mean().shape == res.class_phase_std().shape == (n, k)
         assert len(res.predicted_labels) == n
         np.testing.assert_allclose(res.class_posterior.sum(axis=1), 1.0, atol=1e-12)
         np.testing.assert_allclose(res.phase_posterior.sum(axis=1), 1.0, atol=1e-12)
         np.testing.assert_allclose(res.class_phase_posterior.sum(axis=2), 1.0, atol=1e-12)
+        lean = run(library, method, T, y, np.linspace(0, 1, n))  # only asked-for posteriors
+        assert lean.class_phase_posterior is None and lean.phase_map is None
+        np.testing.assert_allclose(lean.phase_mean, res.phase_mean, atol=1e-12)
+        np.testing.assert_allclose(lean.class_posterior, res.class_posterior, atol=1e-12)
+        np.testing.assert_allclose(
+            lean.class_phase_mean(), res.class_phase_posterior @ library.phase_grid, atol=1e-9
+        )
     assert library.means.shape == (k, j, library.n_dims)
     assert library.chol.shape == (k, j, library.n_dims, library.n_dims)
 
@@ -110,7 +123,8 @@ def test_unfitted_models_and_bad_settings_are_refused(library: MovementLibrary, 
         {"priors": [1, 0, 1, 1]},
         {"phase_grid": 1},
         {"phase_grid": [0.5, 0.2]},
-        {"sample_log_floor": 0.0},
+        {"outlier_probability": 1.0},
+        {"outlier_probability": -0.1},
         {"max_log_odds": 800},
     ):
         with pytest.raises(InvalidParameterError):

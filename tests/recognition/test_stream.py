@@ -29,8 +29,8 @@ def stream_outputs(
     ]
     return (
         np.array([o.class_posterior for o in outs]),
-        np.array([o.phase_map for o in outs]),
         np.array([o.phase_mean for o in outs]),
+        np.array([o.phase_std for o in outs]),
     )
 
 
@@ -46,10 +46,10 @@ def test_streaming_gives_the_batch_numbers(
     y[30] = np.nan  # missing
     phase = np.clip(phase_of(demo) + 0.02, 0.0, 1.0)
     batch = run(library, method, demo.t, y, phase)
-    post, pmap, pmean = stream_outputs(library, method, demo.t, y, phase)
+    post, pmean, pstd = stream_outputs(library, method, demo.t, y, phase)
     np.testing.assert_allclose(post, batch.class_posterior, rtol=0, atol=1e-12)
-    np.testing.assert_allclose(pmap, batch.phase_map, rtol=0, atol=1e-12)
     np.testing.assert_allclose(pmean, batch.phase_mean, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(pstd, batch.phase_std, rtol=0, atol=1e-9)
 
 
 def test_a_stream_fed_in_chunks_gives_the_batch_numbers(
@@ -57,8 +57,8 @@ def test_a_stream_fed_in_chunks_gives_the_batch_numbers(
 ) -> None:
     demo = split.test[2]
     for method in ("integral", "filter"):
-        batch = library.recognize(demo.t, demo.y, method)
-        stream = library.stream(method)
+        batch = library.recognize(demo.t, demo.y, method, phase_posteriors=True)
+        stream = library.stream(method, phase_posteriors=True)
         parts = [stream.extend(demo.t[a:b], demo.y[a:b]) for a, b in ((0, 7), (7, 40), (40, None))]
         post = np.vstack([p.class_posterior for p in parts])
         np.testing.assert_allclose(post, batch.class_posterior, rtol=0, atol=1e-12)
@@ -126,7 +126,9 @@ def test_far_outliers_give_finite_normalised_posteriors_with_no_class_at_zero(
 ) -> None:
     y = library.models[0].sample(1, t=T, rng=3)[0]
     y[40:120] = [1e6, -1e6]
-    res = run(library, method, T, y, np.linspace(0, 1, len(T)))
+    est = np.linspace(0, 1, len(T)) if method == "estimate" else None
+    res = library.recognize(T, y, method, est, phase_posteriors=True)
+    assert res.phase_posterior is not None
     for arr in (res.class_posterior, res.phase_posterior, res.phase_mean, res.log_evidence):
         assert np.all(np.isfinite(arr))
     assert np.all(res.class_posterior > 0.0)
@@ -134,7 +136,7 @@ def test_far_outliers_give_finite_normalised_posteriors_with_no_class_at_zero(
     np.testing.assert_allclose(res.phase_posterior.sum(axis=1), 1.0, atol=1e-12)
 
 
-@pytest.mark.parametrize("method", ["integral", "estimate"])
+@pytest.mark.parametrize("method", METHODS)
 def test_missing_samples_are_skipped(
     library: MovementLibrary, split: DemonstrationSplit, method: str, phase_of, run
 ) -> None:
@@ -144,8 +146,10 @@ def test_missing_samples_are_skipped(
     gone[[0, 5, 6, 7, 50, len(demo.t) - 1]] = True
     y = demo.y.copy()
     y[gone] = np.nan
-    full = run(library, method, demo.t, y, phase)
-    kept = run(library, method, demo.t[~gone], demo.y[~gone], phase[~gone])
+    full = library.recognize(demo.t, y, method, phase if method == "estimate" else None, t0=0.0)
+    kept = library.recognize(
+        demo.t[~gone], demo.y[~gone], method, phase[~gone] if method == "estimate" else None, t0=0.0
+    )
     np.testing.assert_allclose(full.class_posterior[~gone], kept.class_posterior, atol=1e-12)
     np.testing.assert_allclose(full.phase_mean[~gone], kept.phase_mean, atol=1e-12)
     # a missing sample leaves the class posterior where it was

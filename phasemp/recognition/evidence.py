@@ -70,6 +70,16 @@ class Evidence:
         return len(self.labels)
 
     @property
+    def max_sample_log_odds(self) -> float:
+        """Largest change of the log-odds of two classes one sample can cause, in nats.
+
+        Every density of every method lies between the outlier floor and the largest Gaussian
+        peak on its grid (see :class:`ObservationModel`).
+        """
+        filt = self.phase_filter.emission.max_sample_log_odds
+        return max(self.observation.max_sample_log_odds, filt)
+
+    @property
     def n_dims(self) -> int:
         """Number of dimensions of a sample."""
         return int(self.observation.n_dims)

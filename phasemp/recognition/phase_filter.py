@@ -24,7 +24,9 @@ log-weight is its log prior plus the sum of its samples' log-densities.
   whitening factors are interpolated.
 - Adaptive restriction with a bound: every ``prune_every`` samples, hypotheses below
   ``exp(-prune)`` of the class's most likely state are dropped; what one pruning drops is less
-  than ``n_hypotheses exp(-prune)`` of the class's mass. A class that has fallen
+  than ``n_hypotheses exp(-prune)`` of the class's mass, and the kept hypotheses are
+  renormalised to the class's mass (so a class's log-likelihood never jumps at a pruning, and
+  each sample's increment stays a weighted mean of its densities). A class that has fallen
   ``out_of_race`` nats behind the best (its reported posterior is then at its floor, see
   ``max_log_odds``) keeps only its ``beam`` most likely hypotheses: a far class's samples all
   sit at the outlier floor, where its hypotheses tie and would otherwise never be pruned.
@@ -324,11 +326,17 @@ class PhaseFilter:
             rank = np.empty(len(order), dtype=np.intp)
             rank[order] = np.arange(len(order)) - starts[state.klass[order]]
             keep &= lump | ~out[state.klass] | (rank < self.beam + 2)
+        # The kept hypotheses carry the class's whole mass (a beam renormalises), so that the
+        # log-likelihood of every class is what it was and each increment stays a weighted
+        # mean of the sample's densities, whatever was dropped.
+        klass, log_w = state.klass[keep], log_w[keep]
+        starts = np.flatnonzero(np.diff(klass, prepend=-1))
+        log_w += (state.log_total - _segment_logsumexp(log_w, starts))[klass]
         return FilterState(
-            state.klass[keep],
+            klass,
             state.onset[keep],
             state.rate[keep],
-            log_w[keep],
+            log_w,
             state.log_total,
             state.next_onset,
             state.n_seen,

@@ -197,3 +197,129 @@ def test_estimates_are_required_for_the_estimate_method_only(library: MovementLi
         library.recognize(T[:2], np.zeros((2, 2)), "integral", [0.1, 0.2])
     with pytest.raises(PhasempError):
         library.recognize(T[:2], np.array([[0.0, np.inf], [0.0, 0.0]]))
+
+
+# ---------------------------------------------------------------- glitches and clocks
+def _given(method: str, phase: np.ndarray) -> np.ndarray | None:
+    return phase if method == "estimate" else None
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_a_glitch_of_1e8_changes_no_label_and_is_forgotten_within_5_samples(
+    library: MovementLibrary, split: DemonstrationSplit, method: str, phase_of
+) -> None:
+    demo = split.test[4]
+    phase = np.clip(phase_of(demo), 0.0, 1.0)
+    clean = library.recognize(demo.t, demo.y, method, _given(method, phase))
+    for at in (5, 60):  # at sample 5, as in the report, and while the movement goes on
+        y = demo.y.copy()
+        y[at] = [1e8, -1e8]
+        res = library.recognize(demo.t, y, method, _given(method, phase))
+        assert np.all(np.isfinite(res.class_posterior)) and np.all(np.isfinite(res.phase_mean))
+        assert res.label == clean.label == demo.label
+        gap = np.abs(res.class_posterior[at + 5] - clean.class_posterior[at + 5]).max()
+        assert gap <= 0.01
+        assert np.ptp(res.class_posterior[at + 1 :], axis=0).max() > 0.1  # not frozen
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_one_sample_moves_the_log_odds_by_at_most_the_documented_bound(
+    library: MovementLibrary, split: DemonstrationSplit, method: str, phase_of
+) -> None:
+    demo = split.test[2]
+    rng = np.random.default_rng(4)
+    y = demo.y + rng.normal(0.0, 0.02, demo.y.shape) * (rng.uniform(size=(len(demo.t), 1)) < 0.2)
+    y[::17] = rng.normal(0.0, 5.0, (len(y[::17]), 2))  # far outliers
+    bound = library.evidence.max_sample_log_odds
+    res = library.recognize(demo.t, y, method, _given(method, np.clip(phase_of(demo), 0, 1)))
+    inc = np.diff(res.log_evidence, axis=0)
+    spread = inc.max(axis=1) - inc.min(axis=1)
+    assert np.all(spread <= bound + 1e-9)
+    assert 0 < bound < 50  # a handful of samples decide, none alone
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_a_clock_offset_of_5_s_changes_nothing_when_t0_is_given(
+    library: MovementLibrary, split: DemonstrationSplit, method: str, phase_of
+) -> None:
+    for demo in split.test[::3]:
+        phase = _given(method, np.clip(phase_of(demo), 0.0, 1.0))
+        base = library.recognize(demo.t, demo.y, method, phase, t0=0.0)
+        shifted = library.recognize(demo.t + 5.0, demo.y, method, phase, t0=5.0)
+        np.testing.assert_allclose(shifted.class_posterior, base.class_posterior, atol=1e-6)
+        np.testing.assert_allclose(shifted.phase_mean, base.phase_mean, atol=1e-6)
+        assert shifted.predicted_labels == base.predicted_labels
+        np.testing.assert_array_equal(shifted.t, demo.t + 5.0)  # the caller's clock
+        # By default the clock starts at the first sample: the recordings start at 0.
+        default = library.recognize(demo.t + 5.0, demo.y, method, phase)
+        np.testing.assert_allclose(default.class_posterior, base.class_posterior, atol=1e-6)
+
+
+# ---------------------------------------------------------------- failed updates
+def test_a_failing_estimator_leaves_the_stream_unchanged(
+    library: MovementLibrary, split: DemonstrationSplit
+) -> None:
+    demo = split.test[1]
+    seen: list[np.ndarray] = []
+
+    class Flaky:
+        def __init__(self) -> None:
+            self.mode = "ok"
+
+        def __call__(self, t: np.ndarray, y: np.ndarray) -> np.ndarray:
+            seen.append(t.copy())
+            if self.mode == "raise":
+                raise RuntimeError("sensor driver died")
+            if self.mode == "shape":
+                return np.zeros(len(t) + 1)
+            return np.clip(t / 1.2, 0.0, 1.0)
+
+    est = Flaky()
+    stream = library.stream("estimate", est)
+    for i in range(3):
+        stream.update(demo.t[i], demo.y[i])
+    before = (stream.n_samples, stream.last)
+    for mode, error in (("raise", RuntimeError), ("shape", InvalidParameterError)):
+        est.mode = mode
+        with pytest.raises(error):
+            stream.update(demo.t[3], demo.y[3])
+        assert stream.n_samples == before[0]
+        assert stream.last is not None and before[1] is not None
+        np.testing.assert_array_equal(stream.last.class_posterior, before[1].class_posterior)
+    est.mode = "ok"
+    stream.update(demo.t[3], demo.y[3])
+    np.testing.assert_allclose(seen[-1], demo.t[:4] - demo.t[0])  # no rejected sample kept
+    batch = library.recognize(demo.t[:4], demo.y[:4], "estimate", Flaky())
+    np.testing.assert_allclose(stream.last.class_posterior, batch.class_posterior[-1:], atol=1e-12)
+
+
+def test_phase_estimates_outside_the_unit_interval_are_refused(library: MovementLibrary) -> None:
+    y = np.zeros((3, 2))
+    for bad in ([0.1, 7.0, 0.2], [-1.0, 0.5, 2.0]):
+        with pytest.raises(InvalidParameterError, match=r"in \[0, 1\].*got (7.0 at sample 1|-1.0)"):
+            library.recognize(T[:3], y, "estimate", bad)
+        with pytest.raises(InvalidParameterError, match=r"in \[0, 1\]"):
+            library.recognize(T[:3], y, "estimate", lambda t, _y, b=bad: np.array(b))
+    stream = library.stream("estimate")
+    with pytest.raises(InvalidParameterError, match="got 7.0 at sample 0"):
+        stream.update(0.0, [0.0, 0.0], phase=7.0)
+    assert stream.n_samples == 0
+    # NaN and inf mean "no estimate": those samples fall back to the integral.
+    mixed = library.recognize(T[:3], y, "estimate", [np.nan, np.inf, 0.5])
+    integral = library.recognize(T[:2], y[:2], "integral")
+    np.testing.assert_allclose(mixed.class_posterior[:2], integral.class_posterior, atol=1e-12)
+
+
+def test_values_that_are_not_numbers_raise_phasemp_errors(library: MovementLibrary) -> None:
+    stream = library.stream("estimate")
+    with pytest.raises(
+        InvalidDemonstrationError, match="expected t a number in \\[s\\], got 'abc'"
+    ):
+        stream.update("abc", [0.0, 0.0])  # type: ignore[arg-type]
+    with pytest.raises(InvalidDemonstrationError, match="expected y numbers"):
+        stream.update(0.0, ["a", "b"])
+    with pytest.raises(InvalidParameterError, match="expected phase numbers"):
+        stream.update(0.0, [0.0, 0.0], phase="x")  # type: ignore[arg-type]
+    with pytest.raises(InvalidDemonstrationError, match="expected t numbers"):
+        library.recognize(["a", "b"], np.zeros((2, 2)))
+    assert stream.n_samples == 0

@@ -12,11 +12,13 @@ asked for. It keeps no state; the filter's state and the running sums are the
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
 
+from phasemp.learning.phase_distribution import PhaseQuadrature
 from phasemp.recognition.observation_model import ObservationModel
 from phasemp.recognition.phase_filter import PhaseFilter
 from phasemp.recognition.phase_grid import neighbours, spread
@@ -25,6 +27,7 @@ from phasemp.recognition.phase_prior import PhasePrior
 __all__ = ["Evidence", "Terms"]
 
 _MIN_WINDOW = 4  # fewest grid points a window holds
+_BLOCK = 32  # samples evaluated at once (arrays of a few hundred kB: they stay in cache)
 
 
 class Terms(NamedTuple):
@@ -64,6 +67,10 @@ class Evidence:
     phase_filter: PhaseFilter
     max_log_odds: float
 
+    @functools.cached_property
+    def _quadrature(self) -> PhaseQuadrature:
+        return PhaseQuadrature(self.phase_grid)
+
     @property
     def n_classes(self) -> int:
         """Number of classes."""
@@ -88,8 +95,10 @@ class Evidence:
         """Eq. 9-10: each sample's likelihood integrated over p(phase | t) on the grid.
 
         Only the grid points within ``phase_prior.half_width`` deviations of each class's
-        p(phase | t) enter (see :mod:`~phasemp.recognition.phase_prior` for the bound); samples
-        are grouped by how many points they need, each group evaluated at once.
+        p(phase | t) enter (see :mod:`~phasemp.recognition.phase_prior` for the bound): samples
+        whose classes all need less than half the grid are evaluated on windows of the grid,
+        grouped by how many points they need; the others on the whole grid, by broadcasting
+        (cheaper there than gathering). Blocks of ``_BLOCK`` samples keep the arrays in cache.
 
         Args:
             t: Times, shape (n,), in [s] since t0.
@@ -101,30 +110,66 @@ class Evidence:
         mean, std = prior.moments(t)
         lo, width = prior.widths(mean, std)
         need = np.maximum.reduce(width, axis=1)
-        size = np.minimum(
-            np.maximum(2 ** np.ceil(np.log2(need)).astype(int), _MIN_WINDOW), prior.n_phase
-        )
+        size = 2 ** np.ceil(np.log2(np.maximum(need, _MIN_WINDOW))).astype(int)
+        size[size > prior.n_phase // 2] = prior.n_phase
         n, k = len(t), self.n_classes
         inc, moments = np.empty((n, k)), np.empty((n, k, 2))
         post = np.zeros((n, k, prior.n_phase)) if grid else None
         for w in np.unique(size).tolist():
-            rows = slice(None) if len(size) and size[0] == w and np.all(size == w) else size == w
-            index = prior.window(lo[rows], w)
-            dens = self.observation.log_density(y[rows], index, any_missing)
-            log_w, log_norm = prior.log_weights(index, mean[rows], std[rows])
-            joint = dens + log_w
-            top = np.maximum.reduce(joint, axis=2)
-            e = np.exp(joint - top[..., None])
-            total = np.add.reduce(e, axis=2)
-            e /= total[..., None]
-            inc[rows] = np.log(total) + top - log_norm
-            phase = self.phase_grid[index]
-            moments[rows] = _moments(e, phase)
-            if post is not None:
-                part = np.zeros(e.shape[:2] + (prior.n_phase,))
-                np.put_along_axis(part, index, e, axis=2)
-                post[rows] = part
+            rows = np.flatnonzero(size == w)
+            for start in range(0, len(rows), _BLOCK):
+                r = rows[start : start + _BLOCK]
+                if w == prior.n_phase:
+                    parts = self._on_grid(y[r], mean[r], std[r], any_missing, grid)
+                else:
+                    parts = self._on_window(y[r], lo[r], w, mean[r], std[r], any_missing, grid)
+                inc[r], moments[r] = parts[0], parts[1]
+                if post is not None:
+                    post[r] = parts[2]
         return Terms(inc, moments, post)
+
+    def _on_grid(
+        self, y: np.ndarray, mean: np.ndarray, std: np.ndarray, any_missing: bool, grid: bool
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+        """The integral on the whole grid (layout grid first, as PhaseQuadrature's)."""
+        joint = self.observation.log_density_grid(y, any_missing)  # (J, n, K)
+        log_w, log_norm = self._quadrature.log_weights(mean, std)
+        joint += log_w
+        top = np.maximum.reduce(joint, axis=0)
+        e = np.exp(joint - top)
+        total = np.add.reduce(e, axis=0)
+        e /= total
+        g = self.phase_grid[:, None, None]
+        first = np.add.reduce(e * g, axis=0)
+        moments = np.stack([first, np.add.reduce(e * (g * g), axis=0)], axis=-1)
+        post = np.transpose(e, (1, 2, 0)) if grid else None
+        return np.log(total) + top - log_norm, moments, post
+
+    def _on_window(
+        self,
+        y: np.ndarray,
+        lo: np.ndarray,
+        width: int,
+        mean: np.ndarray,
+        std: np.ndarray,
+        any_missing: bool,
+        grid: bool,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+        """The integral on a window of ``width`` grid points per (sample, class)."""
+        prior = self.phase_prior
+        index = prior.window(lo, width)
+        joint = self.observation.log_density(y, index, any_missing)
+        log_w, log_norm = prior.log_weights(index, mean, std)
+        joint += log_w
+        top = np.maximum.reduce(joint, axis=2)
+        e = np.exp(joint - top[..., None])
+        total = np.add.reduce(e, axis=2)
+        e /= total[..., None]
+        post = None
+        if grid:
+            post = np.zeros(e.shape[:2] + (prior.n_phase,))
+            np.put_along_axis(post, index, e, axis=2)
+        return np.log(total) + top - log_norm, _moments(e, self.phase_grid[index]), post
 
     def at_estimates(
         self, t: np.ndarray, y: np.ndarray, est: np.ndarray, any_missing: bool, grid: bool

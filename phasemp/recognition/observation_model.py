@@ -166,6 +166,25 @@ class ObservationModel:
             out[rows] = self.table(obs).log_density(y[rows], position[rows], classes)
         return _floored(out, floor, y)
 
+    def log_density_grid(self, y: np.ndarray, any_missing: bool = True) -> np.ndarray:
+        """Floored log-density of each sample at every grid point of every class.
+
+        Args:
+            y: Samples, shape (n, n_dims); NaN marks a missing value.
+            any_missing: False promises that y has no NaN (skips the search for patterns).
+
+        Returns:
+            shape (n_grid, n, n_classes); 0 for a sample with nothing observed.
+        """
+        floor = self.log_outlier(y)[None, :, None]
+        if not any_missing:
+            return np.maximum(self.table(self._all).log_density_grid(y), floor)
+        out = np.zeros((self.n_grid, len(y), self.n_classes))
+        for obs, rows in _patterns(y):
+            out[:, rows] = self.table(obs).log_density_grid(y[rows])
+        seen = ~np.logical_and.reduce(np.isnan(y), axis=1)
+        return np.maximum(out, np.where(seen[None, :, None], floor, 0.0), out=out)
+
     def log_density_at(
         self, phase: np.ndarray, y: np.ndarray, any_missing: bool = True
     ) -> np.ndarray:

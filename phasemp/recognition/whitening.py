@@ -113,6 +113,15 @@ class GaussianTable:
         obs = [y[:, d].reshape(shape) for d in self.dims]
         return _whitened(obs, params)
 
+    def log_density_grid(self, y: np.ndarray) -> np.ndarray:
+        """Log-densities of samples at every grid point of every class, (n_grid, n, n_classes).
+
+        Args:
+            y: Samples, shape (n, n_dims) (only ``dims`` are read).
+        """
+        params = [p.reshape(self.n_grid, 1, self.n_classes) for p in self.table]
+        return _whitened([y[None, :, d, None] for d in self.dims], params)
+
 
 def _whitened(y: list[np.ndarray], params: list[np.ndarray]) -> np.ndarray:
     """``log N`` from the factors: y[b] broadcast against the parameter arrays (see the table)."""

@@ -61,7 +61,7 @@ def speed(lib: MovementLibrary, demo: Demonstration) -> None:
     n = len(t)
     dims = f"{lib.n_classes} classes, {lib.n_dims}-D, {len(lib.phase_grid)} phases"
     print(f"\nspeed: {dims}, a trajectory of {n} samples")
-    raw = MovementLibrary(list(zip(lib.labels, lib.models, strict=True)), sample_log_floor=1e300)
+    raw = MovementLibrary(list(zip(lib.labels, lib.models, strict=True)), outlier_probability=0.0)
     ours = np.diff(np.vstack([raw.log_prior, raw.recognize(t, y).log_evidence]), axis=0)
     diff = np.abs(ours - reference_log_likelihood(lib, t, y)).max()
     print(f"  batch vs the reference loop: max |log p(y_n | k) difference| = {diff:.1e}")

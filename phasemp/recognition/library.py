@@ -115,6 +115,7 @@ class MovementLibrary:
                 self.models,
                 outlier_probability=float(outlier_probability),
                 outlier_box=observation.outlier_box,
+                out_of_race=float(max_log_odds),
             ),
             max_log_odds=float(max_log_odds),
         )
@@ -270,6 +271,11 @@ def _check_models(labels: tuple[str, ...], models: tuple[ProMP, ...]) -> None:
             )
         if not hasattr(model, "mean_w_"):
             raise NotFittedError(f"the ProMP of class {label!r} is not fitted; call fit first")
+        for name in ("mean_w_", "cov_w_", "cov_y_"):
+            if not np.all(np.isfinite(getattr(model, name))):
+                raise InvalidParameterError(
+                    f"expected finite {name} in the ProMP of class {label!r}, got NaN or inf"
+                )
     first = models[0].n_dims_
     for label, model in zip(labels, models, strict=True):
         if model.n_dims_ != first:

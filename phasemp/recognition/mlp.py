@@ -8,7 +8,8 @@ The Jacobian of the outputs with respect to every weight is computed analyticall
 backpropagation, for all samples at once. Levenberg-Marquardt solves
 ``(J^T J + mu I) step = J^T r`` by Cholesky (or its dual form ``J^T (J J^T + mu I)^-1 r`` when
 there are fewer samples than weights), accepts a step only if it lowers the squared error
-(then ``mu`` shrinks) and otherwise raises ``mu``; the validation error stops it early.
+(then ``mu`` shrinks) and otherwise raises ``mu``; the validation error stops it early. An
+optional weight decay adds ``decay |theta|^2`` to the squared error.
 """
 
 from __future__ import annotations
@@ -129,7 +130,8 @@ class TrainingHistory:
     """What Levenberg-Marquardt did, one entry per accepted step (the initial point first).
 
     Attributes:
-        loss: Mean squared training error after each accepted step; strictly decreasing.
+        loss: The training objective after each accepted step, the mean squared error plus
+            ``weight_decay |theta|^2 / n_rows``; strictly decreasing.
         val_loss: Mean squared validation error after each accepted step (empty without one).
         mu: Damping used for each accepted step (NaN for the initial point).
         best: Index of the entry whose weights were kept (lowest validation error).
@@ -145,17 +147,30 @@ class TrainingHistory:
     rejected: int = 0
 
 
-def _lm_step(J: np.ndarray, r: np.ndarray, mu: float, gram: np.ndarray) -> np.ndarray | None:
-    """Solve the damped normal equations by Cholesky; None if not positive definite."""
+def _lm_step(
+    J: np.ndarray, r: np.ndarray, mu: float, gram: np.ndarray, decay: float, theta: np.ndarray
+) -> np.ndarray | None:
+    """Solve the damped normal equations by Cholesky; None if not positive definite.
+
+    ``(J^T J + (mu + decay) I) step = J^T r + decay theta``: the Gauss-Newton step of
+    ``|r|^2 + decay |theta|^2``. In the dual form (fewer rows than weights) with ``c = mu +
+    decay``: ``step = J^T (J J^T + c I)^-1 r + decay / c (theta - J^T (J J^T + c I)^-1 J
+    theta)`` (the push-through identity).
+    """
     damped = gram.copy()
-    damped.flat[:: gram.shape[0] + 1] += mu
+    c = mu + decay
+    damped.flat[:: gram.shape[0] + 1] += c
     try:
         factor = linalg.cho_factor(damped, overwrite_a=True, check_finite=False)
     except linalg.LinAlgError:
         return None
-    if gram.shape[0] == J.shape[1]:  # primal: (J^T J + mu I) step = J^T r
-        return linalg.cho_solve(factor, J.T @ r, check_finite=False)
-    return J.T @ linalg.cho_solve(factor, r, check_finite=False)  # dual
+    if gram.shape[0] == J.shape[1]:  # primal
+        return linalg.cho_solve(factor, J.T @ r + decay * theta, check_finite=False)
+    step = J.T @ linalg.cho_solve(factor, r, check_finite=False)  # dual
+    if decay:
+        back = J.T @ linalg.cho_solve(factor, J @ theta, check_finite=False)
+        step += (decay / c) * (theta - back)
+    return step
 
 
 def train_levenberg_marquardt(
@@ -170,6 +185,7 @@ def train_levenberg_marquardt(
     mu_dec: float = 0.3,
     mu_inc: float = 10.0,
     mu_max: float = 1e10,
+    weight_decay: float = 0.0,
     progress: bool = False,
 ) -> tuple[np.ndarray, TrainingHistory]:
     """Fit the network's weights to targets in [0, 1] by least squares.
@@ -187,6 +203,9 @@ def train_levenberg_marquardt(
             every other step.
         mu_inc: Factor on the damping after a rejected step, > 1.
         mu_max: Stop when the damping exceeds this (no step lowers the error).
+        weight_decay: ``decay`` of the objective ``|r|^2 + decay |theta|^2`` (>= 0): a prior
+            on small weights, so that a network trained on few movements of many classes
+            does not fit each training window exactly.
         progress: Show a tqdm progress bar.
 
     Returns:
@@ -198,7 +217,10 @@ def train_levenberg_marquardt(
     def mse(th: np.ndarray, inputs: np.ndarray, t: np.ndarray) -> float:
         return float(np.mean((net.forward(th, inputs) - t) ** 2))
 
-    loss = mse(theta, X, target)
+    def objective(th: np.ndarray) -> float:
+        return mse(th, X, target) + weight_decay * float(th @ th) / len(X)
+
+    loss = objective(theta)
     hist = TrainingHistory([loss], [mse(theta, *validation)] if validation else [], [np.nan])
     best_theta, fails = theta.copy(), 0
     bar = tqdm(total=max_iter, desc="Levenberg-Marquardt", disable=not progress, leave=False)
@@ -208,9 +230,9 @@ def train_levenberg_marquardt(
         r = out - target
         gram = J.T @ J if J.shape[0] >= J.shape[1] else J @ J.T
         while mu <= mu_max:
-            step = _lm_step(J, r, mu, gram)
+            step = _lm_step(J, r, mu, gram, weight_decay, theta)
             trial = theta if step is None else theta - step
-            trial_loss = np.inf if step is None else mse(trial, X, target)
+            trial_loss = np.inf if step is None else objective(trial)
             if trial_loss < loss:
                 break
             mu *= mu_inc

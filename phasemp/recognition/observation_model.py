@@ -30,6 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from phasemp.errors import InvalidParameterError
 from phasemp.learning.basis import GaussianBasis
 from phasemp.learning.promp import ProMP
 from phasemp.recognition.whitening import GaussianTable, log_normal_pairs
@@ -98,7 +99,14 @@ class ObservationModel:
         moments = [(m.mean(g), m.cov(g, observation_noise=True)) for m, g in pairs]
         self.means = np.stack([mean for mean, _ in moments])
         self.covs = np.stack([cov for _, cov in moments])
-        self.chol = np.linalg.cholesky(self.covs)
+        try:
+            self.chol = np.linalg.cholesky(self.covs)
+        except np.linalg.LinAlgError:
+            bad = int(np.flatnonzero(np.any(np.linalg.eigvalsh(self.covs) <= 0, axis=-1))[0])
+            raise InvalidParameterError(
+                "expected each model's Psi cov_w Psi^T + cov_y positive definite on the grid, "
+                f"got a singular one in class {bad // self.n_grid}"
+            ) from None
         if outlier_box is None:
             sd = np.sqrt(np.diagonal(self.covs, axis1=-2, axis2=-1))
             low = (self.means - _BOX_SIGMAS * sd).min(axis=(0, 1))

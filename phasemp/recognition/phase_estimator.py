@@ -32,6 +32,9 @@ from phasemp.threads import one_blas_thread
 
 __all__ = ["PhaseEstimator"]
 
+WEIGHT_DECAY = 0.0
+"""Default weight decay of the training objective."""
+
 
 def _windows(t: np.ndarray, y: np.ndarray, window: int, start: int = 0) -> np.ndarray:
     """Network inputs of samples ``start`` to the last: time, then the causal window of samples.
@@ -100,6 +103,9 @@ class PhaseEstimator:
             [0, 1); 0 trains for ``max_iter`` steps.
         max_rows: Most training windows in the least-squares problem (a seeded subsample).
         patience: Accepted steps without a lower validation error before stopping.
+        weight_decay: Weight of ``|theta|^2`` beside the squared phase errors of the
+            training windows (>= 0; see :func:`~phasemp.recognition.mlp.
+            train_levenberg_marquardt`).
         progress: Show a tqdm progress bar while training.
 
     Attributes (after :meth:`fit`):
@@ -122,6 +128,7 @@ class PhaseEstimator:
         validation_fraction: float = 0.2,
         max_rows: int = 1500,
         patience: int = 12,
+        weight_decay: float = WEIGHT_DECAY,
         progress: bool = False,
     ) -> None:
         self.hidden = tuple(int(h) for h in hidden)
@@ -147,6 +154,9 @@ class PhaseEstimator:
         self.window, self.activation, self.seed = int(window), activation, int(seed)
         self.max_iter, self.max_rows, self.patience = int(max_iter), int(max_rows), int(patience)
         self.validation_fraction = float(validation_fraction)
+        if not (np.isfinite(weight_decay) and weight_decay >= 0):
+            raise InvalidParameterError(f"expected weight_decay >= 0, got {weight_decay!r}")
+        self.weight_decay = float(weight_decay)
         self.progress = progress
         self._last: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None  # see estimate()
 
@@ -202,6 +212,7 @@ class PhaseEstimator:
             validation,
             max_iter=self.max_iter,
             patience=self.patience,
+            weight_decay=self.weight_decay,
             progress=self.progress,
         )
         self.n_dims_, self.input_mean_, self.input_std_ = records[0].n_dims, mean, std

@@ -141,7 +141,7 @@ class PhaseFilter:
         onset_step: float = 0.04,
         prune: float = 25.0,
         prune_every: int = 8,
-        out_of_race: float = 100.0,
+        out_of_race: float = 600.0,
         beam: int = 16,
         onset_scale_floor: float = 0.05,
         log_rate_scale_floor: float = 0.05,

@@ -166,12 +166,15 @@ def _condition_on_samples(model: ProMP, phase: np.ndarray, y: np.ndarray) -> Pro
     """
     Psi = model.design_matrix(phase)  # (n, d, n_w)
     observed = ~np.isnan(y)
+    noise = _noise_floored(model, Psi)
+    if noise is None:  # no dimension has any variance: the samples say nothing new
+        return model
     rows, targets = [], []
     for o in np.unique(observed, axis=0):
         if not o.any():
             continue
         sel = (observed == o).all(axis=1)
-        white = np.linalg.inv(np.linalg.cholesky(model.cov_y_[np.ix_(o, o)]))
+        white = np.linalg.inv(np.linalg.cholesky(noise[np.ix_(o, o)]))
         rows.append(np.einsum("ij,njk->nik", white, Psi[sel][:, o]).reshape(-1, Psi.shape[2]))
         targets.append((y[sel][:, o] @ white.T).ravel())
     if not rows:  # nothing observed: nothing to condition on
@@ -181,3 +184,20 @@ def _condition_on_samples(model: ProMP, phase: np.ndarray, y: np.ndarray) -> Pro
         Q, U = np.linalg.qr(A)
         A, b = U, Q.T @ b
     return model.condition_linear(A, b, np.eye(len(b)))
+
+
+def _noise_floored(model: ProMP, Psi: np.ndarray) -> np.ndarray | None:
+    """``cov_y`` with its diagonal raised to 1e-12 of the largest variance of any dimension.
+
+    A dimension that never moves in the training set (a locked joint) has a noise variance of
+    about 1e-300 in the model, whose inverse square root would whiten its rows to 1e150 and
+    break the conditioning; the floor is in the units of the data. None when no dimension has
+    any variance at all.
+    """
+    prior = np.einsum("ndw,wv,ndv->d", Psi, model.cov_w_, Psi) / len(Psi)
+    scale = float(np.max(prior + np.diag(model.cov_y_)))
+    if not scale > 1e-290:
+        return None
+    noise = model.cov_y_.copy()
+    noise[np.diag_indices_from(noise)] = np.maximum(np.diag(noise), 1e-12 * scale)
+    return noise

@@ -129,12 +129,13 @@ def _whitened(y: list[np.ndarray], params: list[np.ndarray]) -> np.ndarray:
     r = [y[b] - params[b] for b in range(m)]
     out = params[-1]
     w = m
-    for a in range(m):
-        z = params[w] * r[0]
-        for b in range(1, a + 1):
-            z = z + params[w + b] * r[b]
-        w += a + 1
-        out = out - z * z
+    with np.errstate(over="ignore", invalid="ignore"):  # far samples: -inf, floored later
+        for a in range(m):
+            z = params[w] * r[0]
+            for b in range(1, a + 1):
+                z = z + params[w + b] * r[b]
+            w += a + 1
+            out = out - z * z
     return np.asarray(out)
 
 
@@ -173,7 +174,8 @@ def log_normal_pairs(resid: np.ndarray, cov: np.ndarray, dims: Sequence[int]) ->
         for k in range(i):
             s = s - chol[i, k] * z[k]
         z.append(s / chol[i, i])
-    quad, log_det = z[0] * z[0], np.log(chol[0, 0])
-    for i in range(1, m):
-        quad, log_det = quad + z[i] * z[i], log_det + np.log(chol[i, i])
-    return np.asarray(-0.5 * quad - log_det - 0.5 * m * _LOG_2PI)
+    with np.errstate(over="ignore", invalid="ignore"):  # far samples: -inf, floored later
+        quad, log_det = z[0] * z[0], np.log(chol[0, 0])
+        for i in range(1, m):
+            quad, log_det = quad + z[i] * z[i], log_det + np.log(chol[i, i])
+        return np.asarray(-0.5 * quad - log_det - 0.5 * m * _LOG_2PI)

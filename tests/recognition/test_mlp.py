@@ -40,16 +40,34 @@ def test_jacobian_of_the_papers_network_matches_central_differences():
         np.testing.assert_allclose(J[:, k], numeric, rtol=1e-5, atol=1e-10)
 
 
-def test_primal_and_dual_damped_steps_agree():
+def test_primal_and_dual_damped_steps_agree_with_and_without_weight_decay():
     rng = np.random.default_rng(3)
     for n_rows, n_weights in ((30, 12), (12, 30)):
         J, r = rng.normal(size=(n_rows, n_weights)), rng.normal(size=n_rows)
-        primal = _lm_step(J, r, 0.1, J.T @ J)
-        dual = J.T @ np.linalg.solve(J @ J.T + 0.1 * np.eye(n_rows), r)
-        direct = np.linalg.solve(J.T @ J + 0.1 * np.eye(n_weights), J.T @ r)
-        np.testing.assert_allclose(primal, direct, rtol=1e-9, atol=1e-12)
-        np.testing.assert_allclose(_lm_step(J, r, 0.1, J @ J.T), dual, rtol=1e-9, atol=1e-12)
-        np.testing.assert_allclose(dual, direct, rtol=1e-8, atol=1e-12)
+        theta = rng.normal(size=n_weights)
+        for decay in (0.0, 0.7):
+            # The Gauss-Newton step of |r|^2 + decay |theta|^2, damped by mu = 0.1.
+            direct = np.linalg.solve(
+                J.T @ J + (0.1 + decay) * np.eye(n_weights), J.T @ r + decay * theta
+            )
+            primal = _lm_step(J, r, 0.1, J.T @ J, decay, theta)
+            dual = _lm_step(J, r, 0.1, J @ J.T, decay, theta)
+            np.testing.assert_allclose(primal, direct, rtol=1e-9, atol=1e-12)
+            np.testing.assert_allclose(dual, direct, rtol=1e-8, atol=1e-12)
+
+
+def test_weight_decay_shrinks_the_weights_and_its_loss_decreases():
+    rng = np.random.default_rng(2)
+    X = rng.normal(size=(60, 3))
+    target = special.expit(X[:, 0] - X[:, 1] * X[:, 2])
+    net = MLP((3, 8, 1))
+    start = net.init_weights(rng)
+    free, _ = train_levenberg_marquardt(net, start, (X, target), max_iter=30)
+    decayed, hist = train_levenberg_marquardt(
+        net, start, (X, target), max_iter=30, weight_decay=1.0
+    )
+    assert np.all(np.diff(hist.loss) < 0)
+    assert decayed @ decayed < 0.5 * (free @ free)
 
 
 def test_every_accepted_levenberg_marquardt_step_lowers_the_loss():

@@ -115,8 +115,8 @@ class Evidence:
         n, k = len(t), self.n_classes
         inc, moments = np.empty((n, k)), np.empty((n, k, 2))
         post = np.zeros((n, k, prior.n_phase)) if grid else None
-        for w in np.unique(size).tolist():
-            rows = np.flatnonzero(size == w)
+        for w in [int(size[0])] if n == 1 else np.unique(size).tolist():
+            rows = np.arange(1) if n == 1 else np.flatnonzero(size == w)
             for start in range(0, len(rows), _BLOCK):
                 r = rows[start : start + _BLOCK]
                 if w == prior.n_phase:

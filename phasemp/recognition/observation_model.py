@@ -116,7 +116,9 @@ class ObservationModel:
         self.outlier_probability = float(outlier_probability)
         with np.errstate(divide="ignore"):
             self._log_eps = np.log(self.outlier_probability)
-        self._log_width = np.log(self.outlier_box[1] - self.outlier_box[0])
+        width = self.outlier_box[1] - self.outlier_box[0]
+        self._log_width = np.log(np.maximum(width, np.finfo(float).tiny))
+        self._log_floor_all = float(self._log_eps - self._log_width.sum())
         self._tables: dict[bytes, GaussianTable] = {}
         self._all = np.ones(self.n_dims, dtype=bool)
         self._pairs = [(i, j) for i in range(self.n_dims) for j in range(i + 1)]
@@ -141,8 +143,13 @@ class ObservationModel:
             self._tables[key] = GaussianTable.from_moments(obs, self.means, self.covs)
         return self._tables[key]
 
-    def log_outlier(self, y: np.ndarray) -> np.ndarray:
-        """``log(eps U)`` of the observed dimensions of each sample, shape (n,) (-inf: no floor)."""
+    def log_outlier(self, y: np.ndarray, any_missing: bool = True) -> np.ndarray:
+        """``log(eps U)`` of the observed dimensions of each sample, shape (n,) (-inf: no floor).
+
+        ``any_missing=False`` promises that y has no NaN.
+        """
+        if not any_missing:
+            return np.full(len(y), self._log_floor_all)
         return np.asarray(self._log_eps - np.where(np.isnan(y), 0.0, self._log_width).sum(axis=1))
 
     def log_density(
@@ -157,8 +164,8 @@ class ObservationModel:
         Args:
             y: Samples, shape (n, n_dims); NaN marks a missing value.
             position: Positions on the classes' grids, shape (n, n_classes, m) (or (n, ...)
-                with ``classes``), in [0, n_grid - 1] (integers: grid points; fractions: the
-                factors interpolated).
+                with ``classes``), in [0, n_grid - 1] (integers: grid points; fractions: see
+                :meth:`GaussianTable.log_density`).
             any_missing: False promises that y has no NaN (skips the search for patterns).
             classes: Class of each position, broadcastable to ``position`` (see
                 :meth:`GaussianTable.log_density`).
@@ -166,7 +173,7 @@ class ObservationModel:
         Returns:
             The shape of ``position``; 0 for a sample with nothing observed.
         """
-        floor = self.log_outlier(y).reshape(len(y), *(1,) * (position.ndim - 1))
+        floor = self.log_outlier(y, any_missing).reshape(len(y), *(1,) * (position.ndim - 1))
         if not any_missing:
             return np.maximum(self.table(self._all).log_density(y, position, classes), floor)
         out = np.zeros(position.shape)
@@ -184,7 +191,7 @@ class ObservationModel:
         Returns:
             shape (n_grid, n, n_classes); 0 for a sample with nothing observed.
         """
-        floor = self.log_outlier(y)[None, :, None]
+        floor = self.log_outlier(y, any_missing)[None, :, None]
         if not any_missing:
             return np.maximum(self.table(self._all).log_density_grid(y), floor)
         out = np.zeros((self.n_grid, len(y), self.n_classes))
@@ -210,7 +217,7 @@ class ObservationModel:
         resid = y.T[:, :, None] - mean  # (n_dims, n, K)
         if not any_missing:
             out = log_normal_pairs(resid, cov, range(self.n_dims))
-            return np.maximum(out, self.log_outlier(y)[:, None])
+            return np.maximum(out, self.log_outlier(y, False)[:, None])
         out = np.zeros((len(y), self.n_classes))
         for obs, rows in _patterns(y):
             dims = np.flatnonzero(obs).tolist()

@@ -35,6 +35,9 @@ __all__ = ["PhaseEstimator"]
 WEIGHT_DECAY = 0.0
 """Default weight decay of the training objective."""
 
+AUGMENT = 0
+"""Default number of time-warped copies of each training demonstration."""
+
 
 def _windows(t: np.ndarray, y: np.ndarray, window: int, start: int = 0) -> np.ndarray:
     """Network inputs of samples ``start`` to the last: time, then the causal window of samples.
@@ -46,6 +49,28 @@ def _windows(t: np.ndarray, y: np.ndarray, window: int, start: int = 0) -> np.nd
     rows = np.arange(start, len(t))
     idx = np.maximum(rows[:, None] - np.arange(window - 1, -1, -1)[None, :], 0)
     return np.hstack([t[rows, None], y[idx].reshape(len(rows), -1)])
+
+
+def _time_warped(
+    demo: Demonstration, phase: np.ndarray, rng: np.random.Generator, copies: int
+) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """``copies`` time-warped copies of a demonstration: (t, y, phase) each.
+
+    Copy c reads the demonstration at ``u = t_0 + shift + speed * (t - t_0)`` (clamped to the
+    recording), speed log-uniform in [0.8, 1.25] and shift uniform within +-10 % of the
+    recording, at the demonstration's own times: the same movement faster or slower, earlier or
+    later, its phase read at the same u.
+    """
+    t, y = demo.t, demo.y
+    span = t[-1] - t[0]
+    out = []
+    for _ in range(copies):
+        speed = float(np.exp(rng.uniform(np.log(0.8), np.log(1.25))))
+        shift = float(rng.uniform(-0.1, 0.1)) * span
+        u = np.clip(t[0] + shift + speed * (t - t[0]), t[0], t[-1])
+        warped = np.column_stack([np.interp(u, t, col) for col in y.T])
+        out.append((t, warped, np.interp(u, t, phase)))
+    return out
 
 
 def _target_phases(demos: list[Demonstration], source: object) -> list[np.ndarray]:
@@ -103,6 +128,10 @@ class PhaseEstimator:
             [0, 1); 0 trains for ``max_iter`` steps.
         max_rows: Most training windows in the least-squares problem (a seeded subsample).
         patience: Accepted steps without a lower validation error before stopping.
+        augment: Time-warped copies of each training demonstration added to the training
+            windows (faster or slower by up to 25 %, earlier or later by up to 10 % of the
+            recording; its phase warped alike): few demonstrations of many classes then show
+            the network more than their own timings.
         weight_decay: Weight of ``|theta|^2`` beside the squared phase errors of the
             training windows (>= 0; see :func:`~phasemp.recognition.mlp.
             train_levenberg_marquardt`).
@@ -129,6 +158,7 @@ class PhaseEstimator:
         max_rows: int = 1500,
         patience: int = 12,
         weight_decay: float = WEIGHT_DECAY,
+        augment: int = AUGMENT,
         progress: bool = False,
     ) -> None:
         self.hidden = tuple(int(h) for h in hidden)
@@ -157,6 +187,9 @@ class PhaseEstimator:
         if not (np.isfinite(weight_decay) and weight_decay >= 0):
             raise InvalidParameterError(f"expected weight_decay >= 0, got {weight_decay!r}")
         self.weight_decay = float(weight_decay)
+        if isinstance(augment, bool) or int(augment) != augment or augment < 0:
+            raise InvalidParameterError(f"expected augment an integer >= 0, got {augment!r}")
+        self.augment = int(augment)
         self.progress = progress
         self._last: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None  # see estimate()
 
@@ -195,6 +228,12 @@ class PhaseEstimator:
         rows = [_windows(d.t, d.y, self.window) for d in records]
         X = np.vstack([rows[i] for i in train])
         target = np.concatenate([targets[i] for i in train])
+        if self.augment:
+            extra = [
+                c for i in train for c in _time_warped(records[i], targets[i], rng, self.augment)
+            ]
+            X = np.vstack([X, *(_windows(t, y, self.window) for t, y, _ in extra)])
+            target = np.concatenate([target, *(p for _, _, p in extra)])
         mean, std = X.mean(axis=0), X.std(axis=0)
         std = np.where(std > 1e-12 * (1.0 + np.abs(mean)), std, 1.0)
         if len(X) > self.max_rows:

@@ -21,7 +21,7 @@ log-weight is its log prior plus the sum of its samples' log-densities.
 - Densities are the robust ones of
   :class:`~phasemp.recognition.observation_model.ObservationModel` on a grid of
   ``n_states`` normalised times ``s`` (``phase = I_{a,b}(s)``), between whose points the
-  whitening factors are interpolated.
+  means are interpolated.
 - Adaptive restriction with a bound: every ``prune_every`` samples, hypotheses below
   ``exp(-prune)`` of the class's most likely state are dropped; what one pruning drops is less
   than ``n_hypotheses exp(-prune)`` of the class's mass, and the kept hypotheses are
@@ -37,6 +37,7 @@ the profile of the class's shape that passes phases 0.1 and 0.9 at the same time
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
 
@@ -82,7 +83,7 @@ class FilterState:
     next_onset: int
     n_seen: int
 
-    @property
+    @functools.cached_property
     def starts(self) -> np.ndarray:
         """Index of each class's first entry (its "waiting" state), shape (n_classes,)."""
         return np.flatnonzero(np.diff(self.klass, prepend=-1))
@@ -247,7 +248,7 @@ class PhaseFilter:
         s = np.minimum(np.maximum((t[:, None] - state.onset) * state.rate, 0.0), 1.0)
         s[:, starts + 1] = 1.0  # the "done" lumps
         dens = self.emission.log_density(y, s * n_s, any_missing, state.klass[None, :])
-        lw = np.cumsum(dens, axis=0)
+        lw = np.cumsum(dens, axis=0) if len(t) > 1 else dens
         lw += state.log_w
         top = np.maximum.reduceat(lw, starts, axis=1)  # (n, K)
         w = np.exp(lw - top[:, state.klass])

@@ -7,7 +7,7 @@ layouts serve them:
 - :class:`GaussianTable`: the mean, the whitening factor ``sqrt(1/2) L^-1`` (``L L^T = cov``) and
   the normaliser of every (grid point, class), stacked into one array, so that evaluating any
   batch of (sample, class, position) triples is one gather and a handful of elementwise
-  operations. Positions between grid points interpolate the factors linearly.
+  operations. Between grid points the mean is interpolated linearly.
 - :func:`log_normal_pairs`: moments given per sample (the covariance as its lower-triangle
   pairs), factorised by explicit formulas up to ``_EXPLICIT_DIMS`` dimensions.
 
@@ -18,6 +18,7 @@ involved.
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -89,7 +90,9 @@ class GaussianTable:
         Args:
             y: Samples, shape (n, n_dims) (only ``dims`` are read).
             position: Grid positions, shape (n, ...), in [0, n_grid - 1]; integers pick grid
-                points, fractions interpolate the factors of the two neighbours.
+                points; between grid points the mean is interpolated linearly and the whitening
+                factor is the nearer point's (the covariance changes slowly along the grid, the
+                mean fast).
             classes: Class of each position, an integer array broadcastable to ``position``;
                 default ``arange(n_classes)`` along axis 1 of a (n, n_classes, m) position.
 
@@ -101,14 +104,17 @@ class GaussianTable:
         if position.dtype.kind in "iu":
             row = position * n_classes + k
             params = [np.take(p, row) for p in self.table]
-        else:
+        else:  # the means interpolated, the factor of the nearer grid point
             lo = np.minimum(position.astype(np.intp), self.n_grid - 2)
             frac = position - lo
             row = lo * n_classes + k
+            m = len(self.dims)
             params = []
-            for p in self.table:
+            for p in self.table[:m]:
                 low = np.take(p, row)
                 params.append(low + frac * (np.take(p, row + n_classes) - low))
+            near = row + (frac >= 0.5) * n_classes
+            params += [np.take(p, near) for p in self.table[m:]]
         shape = (len(y), *(1,) * (position.ndim - 1))
         obs = [y[:, d].reshape(shape) for d in self.dims]
         return _whitened(obs, params)
@@ -119,8 +125,12 @@ class GaussianTable:
         Args:
             y: Samples, shape (n, n_dims) (only ``dims`` are read).
         """
-        params = [p.reshape(self.n_grid, 1, self.n_classes) for p in self.table]
-        return _whitened([y[None, :, d, None] for d in self.dims], params)
+        return _whitened([y[None, :, d, None] for d in self.dims], self._grid_params)
+
+    @functools.cached_property
+    def _grid_params(self) -> list[np.ndarray]:
+        """The parameters laid out (n_grid, 1, n_classes), for broadcasting against samples."""
+        return [p.reshape(self.n_grid, 1, self.n_classes) for p in self.table]
 
 
 def _whitened(y: list[np.ndarray], params: list[np.ndarray]) -> np.ndarray:

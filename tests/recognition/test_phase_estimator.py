@@ -184,3 +184,38 @@ def test_recognition_accepts_the_estimator_as_phase_estimate(two_classes, small_
     for t, y in zip(demos[13].t, demos[13].y, strict=True):
         posterior = stream.update(t, y).class_posterior
     np.testing.assert_allclose(posterior, result.class_posterior[-1], rtol=1e-9, atol=1e-12)
+
+
+# ---------------------------------------------------------------- augmentation
+def test_time_warped_copies_keep_the_phase_of_what_they_show(estimator_data):
+    from phasemp.learning import GaussianBasis
+    from phasemp.recognition.phase_estimator import _time_warped
+
+    train, profiles, _, _ = estimator_data
+    demo, profile = train[0], profiles[0]
+    copies = _time_warped(demo, profile.phase(demo.t), np.random.default_rng(0), 4)
+    assert len(copies) == 4
+    # The demonstrations are y = Phi(phase(t)) W: a copy's samples are the movement at the
+    # copy's phases, whatever the warp.
+    W = np.linalg.lstsq(GaussianBasis().features(profile.phase(demo.t)), demo.y, rcond=None)[0]
+    speeds = []
+    for t, y, phase in copies:
+        np.testing.assert_array_equal(t, demo.t)
+        np.testing.assert_allclose(y, GaussianBasis().features(phase) @ W, atol=2e-3)
+        assert np.all(np.diff(phase) >= 0) and np.all((phase >= 0) & (phase <= 1))
+        speeds.append(np.argmax(phase > 0.5))
+    assert len(set(speeds)) > 1  # the copies differ in timing
+
+
+def test_augmented_training_is_seeded_and_checked(estimator_data, small_settings):
+    train, profiles, _, _ = estimator_data
+    source = SimpleNamespace(profiles_=profiles)
+    settings = {**small_settings, "max_iter": 3, "augment": 2}
+    a = PhaseEstimator(**settings, seed=3).fit(train, source)
+    b = PhaseEstimator(**settings, seed=3).fit(train, source)
+    np.testing.assert_array_equal(a.weights_, b.weights_)
+    for bad in (-1, 1.5, True):
+        with pytest.raises(InvalidParameterError, match="expected augment an integer >= 0"):
+            PhaseEstimator(augment=bad)
+    with pytest.raises(InvalidParameterError, match="expected weight_decay >= 0"):
+        PhaseEstimator(weight_decay=-1.0)

@@ -180,15 +180,16 @@ def plot_recognition(
         fig: A figure to draw into (empty); ``None``: a new one.
 
     Returns:
-        The figure: one line per class labelled with its name, then the MAP and the posterior
-        mean phase (and the true phase).
+        The figure: one line per class labelled with its name, then the MAP (when the result
+        has phase posteriors) and the posterior mean phase (and the true phase).
     """
     fig, (top, bottom) = _panels(fig, 2, height=2.4)
     for k, label in enumerate(result.labels):
         top.plot(result.t, result.class_posterior[:, k], label=label, color=f"C{k % 10}")
     top.set(ylabel="p(class | samples)", ylim=(-0.02, 1.02))
     top.legend(loc="center right", fontsize=8)
-    bottom.plot(result.t, result.phase_map, color="k", label="most likely phase")
+    if result.phase_map is not None:  # recognised with phase_posteriors=True
+        bottom.plot(result.t, result.phase_map, color="k", label="most likely phase")
     bottom.plot(result.t, result.phase_mean, color="C0", label="posterior mean")
     if true_phase is not None:
         bottom.plot(result.t, np.asarray(true_phase, dtype=float), "k--", lw=1.0, label="true")

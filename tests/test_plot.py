@@ -116,7 +116,7 @@ def test_phase_profiles_draw_one_line_per_demonstration_and_the_reference(promp)
 def test_recognition_draws_each_class_posterior_and_the_phases(data) -> None:
     library = MovementLibrary.fit({label: data.by_label(label) for label in data.labels})
     demo = data.test[0]
-    result = library.recognize(demo.t, demo.y)
+    result = library.recognize(demo.t, demo.y, phase_posteriors=True)
     fig = plot_recognition(result, true_phase=demo.phase)
     top, bottom = fig.axes
     assert _legend_texts(top) == list(result.labels)
@@ -124,6 +124,8 @@ def test_recognition_draws_each_class_posterior_and_the_phases(data) -> None:
         np.testing.assert_array_equal(line.get_ydata(), result.class_posterior[:, k])
     assert _legend_texts(bottom) == ["most likely phase", "posterior mean", "true"]
     _renders(fig)
+    lean = plot_recognition(library.recognize(demo.t, demo.y))  # no posteriors: no MAP
+    assert _legend_texts(lean.axes[1]) == ["posterior mean"]
 
 
 def test_motion_draws_every_derivative_given_against_its_limits() -> None:

@@ -126,3 +126,16 @@ def test_bad_observations_and_labels_are_refused(
         predict(library, demo.t[:1], demo.y[:1])
     with pytest.raises(InvalidDemonstrationError, match="decrease"):
         predict(library, demo.t[:20][::-1], demo.y[:20])
+
+
+def test_a_clock_offset_with_t0_shifts_the_prediction_and_changes_nothing_else(
+    library: MovementLibrary, split: DemonstrationSplit
+) -> None:
+    demo = split.test[4]
+    h = middle(demo)
+    base = predict(library, demo.t[:h], demo.y[:h], t_future=demo.t[h:], t0=0.0)
+    moved = predict(library, demo.t[:h] + 5.0, demo.y[:h], t_future=demo.t[h:] + 5.0, t0=5.0)
+    np.testing.assert_allclose(moved.mean, base.mean, atol=1e-9)
+    np.testing.assert_allclose(moved.phase, base.phase, atol=1e-9)
+    assert moved.profile.delta1 == pytest.approx(base.profile.delta1 + 5.0)
+    np.testing.assert_allclose(moved.profile.phase(demo.t[h:] + 5.0), base.phase, atol=1e-9)

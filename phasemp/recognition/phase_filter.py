@@ -29,7 +29,8 @@ log-weight is its log prior plus the sum of its samples' log-densities.
   each sample's increment stays a weighted mean of its densities). A class that has fallen
   ``out_of_race`` nats behind the best (its reported posterior is then at its floor, see
   ``max_log_odds``) keeps only its ``beam`` most likely hypotheses: a far class's samples all
-  sit at the outlier floor, where its hypotheses tie and would otherwise never be pruned.
+  sit at the outlier floor, where its hypotheses tie and would otherwise never be pruned. Its
+  new onsets come at its most likely rate only.
 
 Training profiles of another shape than the class's (kept classic by the alignment) enter as
 the profile of the class's shape that passes phases 0.1 and 0.9 at the same times.
@@ -281,6 +282,12 @@ class PhaseFilter:
         log_wait = state.log_w[starts] - self._log_tail[:, nxt - self._lattice_lo]  # (K,)
         log_w = self._log_mass[:, idx, None] + self.log_rate_prior[:, None, :]
         log_w = log_w + log_wait[:, None, None]  # (K, A, M)
+        # A class out of the race takes its new onsets at its most likely rate only (its
+        # beam renormalises the mass at the next pruning).
+        out = state.log_total < state.log_total.max() - self.out_of_race
+        if np.any(out):
+            central = np.arange(m) != m // 2
+            log_w = np.where(out[:, None, None] & central[None, None, :], -np.inf, log_w)
         over = (t_first - o)[None, :, None] * self.rates[:, None, :] >= 1.0
         log_done = state.log_w.copy()
         tail = self._log_tail[:, last + 1 - self._lattice_lo]

@@ -87,7 +87,7 @@ class FilterState:
     @functools.cached_property
     def starts(self) -> np.ndarray:
         """Index of each class's first entry (its "waiting" state), shape (n_classes,)."""
-        return np.flatnonzero(np.diff(self.klass, prepend=-1))
+        return _starts(self.klass)
 
 
 @dataclass(frozen=True)
@@ -255,7 +255,9 @@ class PhaseFilter:
         w = np.exp(lw - top[:, state.klass])
         total = np.add.reduceat(w, starts, axis=1)
         log_total = np.log(total) + top
-        inc = np.diff(np.concatenate([state.log_total[None], log_total]), axis=0)
+        inc = log_total.copy()
+        inc[0] -= state.log_total
+        inc[1:] -= log_total[:-1]
         w /= total[:, state.klass]
         phase = self._phase(s, state.klass)
         wp = w * phase
@@ -297,8 +299,8 @@ class PhaseFilter:
         keep = ~over.reshape(-1) & np.isfinite(log_w.reshape(-1))
         new_w = log_w.reshape(-1)[keep]
         new_k = np.repeat(np.arange(k), len(o) * m)[keep]
-        new_o = np.broadcast_to(o[None, :, None], (k, len(o), m)).reshape(-1)[keep]
-        new_r = np.broadcast_to(self.rates[:, None, :], (k, len(o), m)).reshape(-1)[keep]
+        new_o = np.tile(np.repeat(o, m), k)[keep]
+        new_r = np.tile(self.rates, (1, len(o))).reshape(-1)[keep]
         at = np.searchsorted(state.klass, new_k, side="right")  # after each class's entries
         return FilterState(
             np.insert(state.klass, at, new_k),
@@ -338,7 +340,7 @@ class PhaseFilter:
         # log-likelihood of every class is what it was and each increment stays a weighted
         # mean of the sample's densities, whatever was dropped.
         klass, log_w = state.klass[keep], log_w[keep]
-        starts = np.flatnonzero(np.diff(klass, prepend=-1))
+        starts = _starts(klass)
         log_w += (state.log_total - _segment_logsumexp(log_w, starts))[klass]
         return FilterState(
             klass,
@@ -371,6 +373,11 @@ class PhaseFilter:
         weight = np.concatenate([w * (1.0 - frac), w * frac], axis=1).ravel()
         out = np.bincount(index, weight, minlength=n * self.n_classes * j)
         return out.reshape(n, self.n_classes, j)
+
+
+def _starts(klass: np.ndarray) -> np.ndarray:
+    """Index of the first entry of each class in a nondecreasing class array."""
+    return np.concatenate([[0], np.flatnonzero(klass[1:] != klass[:-1]) + 1])
 
 
 def _segment_logsumexp(x: np.ndarray, starts: np.ndarray) -> np.ndarray:

@@ -32,8 +32,7 @@ log-weight is its log prior plus the sum of its samples' log-densities.
   sit at the outlier floor, where its hypotheses tie and would otherwise never be pruned. Its
   new onsets come at its most likely rate only.
 
-Training profiles of another shape than the class's (kept classic by the alignment) enter as
-the profile of the class's shape that passes phases 0.1 and 0.9 at the same times.
+The prior is :class:`~phasemp.recognition.timing_prior.TimingPrior`'s.
 """
 
 from __future__ import annotations
@@ -43,18 +42,14 @@ from collections.abc import Sequence
 from dataclasses import dataclass, replace
 
 import numpy as np
-from scipy import special, stats
+from scipy import special
 
 from phasemp.learning.promp import ProMP
 from phasemp.recognition.observation_model import ObservationModel
 from phasemp.recognition.phase_grid import neighbours
+from phasemp.recognition.timing_prior import TimingPrior
 
 __all__ = ["FilterOutput", "FilterState", "PhaseFilter"]
-
-_LOW, _HIGH = 0.1, 0.9  # phases at which profiles of another shape are matched
-_NODES = 4.0  # rate nodes span +- this many scales
-_HORIZON = 200.0  # onset lattice reaches this many scales past the mean
-_MAX_LATTICE = 20_000  # most onset lattice points per library
 
 
 @dataclass(frozen=True)
@@ -128,8 +123,7 @@ class PhaseFilter:
         s_grid: Normalised-time grid, shape (n_states,).
         class_phases: Phase of each grid point per class, ``I_{a,b}(s_grid)``, (K, n_states).
         emission: Densities on those phases.
-        rates: Rate nodes, shape (n_classes, n_rates), in [1/s]; ``log_rate_prior`` their log
-            prior probabilities, same shape.
+        timing: The prior over onsets and rates.
     """
 
     def __init__(
@@ -156,33 +150,19 @@ class PhaseFilter:
         )
         self.onset_step, self.prune, self.prune_every = float(onset_step), prune, prune_every
         self.out_of_race, self.beam = float(out_of_race), int(beam)
-        timing = [_onsets_and_rates(m) for m in models]
-        onset = np.array([_predictive(o, onset_scale_floor) for o, _ in timing])  # (K, 3)
-        log_rate = np.array([_predictive(np.log(r), log_rate_scale_floor) for _, r in timing])
-        z = np.linspace(-_NODES, _NODES, int(n_rates)) if n_rates > 1 else np.zeros(1)
-        self.rates = np.exp(log_rate[:, :1] + log_rate[:, 1:2] * z)
-        log_p = stats.t.logpdf(z, log_rate[:, 2:3])
-        self.log_rate_prior = log_p - special.logsumexp(log_p, axis=1, keepdims=True)
-        self._lattice(onset)
+        self.timing = TimingPrior.from_models(
+            models, n_rates, self.onset_step, onset_scale_floor, log_rate_scale_floor
+        )
 
-    def _lattice(self, onset: np.ndarray) -> None:
-        """The onset lattice: its first index, the log mass of each point and of the tails."""
-        step = self.onset_step
-        lo = int(np.floor((onset[:, 0] - _NODES * onset[:, 1]).min() / step))
-        hi = int(np.ceil((onset[:, 0] + _HORIZON * onset[:, 1]).max() / step))
-        hi = min(hi, lo + _MAX_LATTICE)
-        edges = (np.arange(lo, hi + 1) + 0.5) * step  # upper edge of each lattice cell
-        cdf = stats.t.cdf((edges - onset[:, :1]) / onset[:, 1:2], onset[:, 2:3])  # (K, n)
-        # Each class's lattice starts _NODES scales before its mean: the mass before is its
-        # first point's (no hypotheses of negligible prior).
-        first = edges[None, :] < (onset[:, :1] - _NODES * onset[:, 1:2])
-        cdf = np.where(first, 0.0, cdf)
-        mass = np.diff(np.concatenate([np.zeros((len(onset), 1)), cdf], axis=1), axis=1)
-        tail = 1.0 - np.concatenate([np.zeros((len(onset), 1)), cdf], axis=1)  # mass >= i
-        with np.errstate(divide="ignore"):
-            self._log_mass = np.log(np.maximum(mass, 0.0))
-            self._log_tail = np.log(np.maximum(tail, 1e-300))
-        self._lattice_lo = lo
+    @property
+    def rates(self) -> np.ndarray:
+        """Rate nodes, shape (n_classes, n_rates), in [1/s]."""
+        return self.timing.rates
+
+    @property
+    def log_rate_prior(self) -> np.ndarray:
+        """Log prior probability of each rate node, shape (n_classes, n_rates)."""
+        return self.timing.log_rate_prior
 
     @property
     def n_classes(self) -> int:
@@ -194,10 +174,10 @@ class PhaseFilter:
         k = self.n_classes
         klass = np.repeat(np.arange(k), 2)
         log_w = np.zeros(2 * k)
-        log_w[0::2] = self._log_tail[:, 0]  # all onsets to come
+        log_w[0::2] = self.timing.log_tail[:, 0]  # all onsets to come
         log_w[1::2] = -np.inf
         zero = np.zeros(2 * k)
-        return FilterState(klass, zero, zero, log_w, np.zeros(k), self._lattice_lo, 0)
+        return FilterState(klass, zero, zero, log_w, np.zeros(k), self.timing.lattice_lo, 0)
 
     def run(
         self,
@@ -274,15 +254,20 @@ class PhaseFilter:
     def _activate(self, state: FilterState, t_first: float, t_last: float) -> FilterState:
         """Hypotheses of the onsets up to ``t_last`` added (those over by ``t_first`` to done)."""
         nxt = state.next_onset
-        last = min(int(np.floor(t_last / self.onset_step)), self._lattice_lo + self._n_lattice - 1)
+        last = min(
+            int(np.floor(t_last / self.onset_step)),
+            self.timing.lattice_lo + self.timing.n_lattice - 1,
+        )
         if last < nxt:
             return state
         k, m = self.n_classes, self.rates.shape[1]
-        idx = np.arange(nxt, last + 1) - self._lattice_lo
-        o = (idx + self._lattice_lo) * self.onset_step  # (A,)
+        idx = np.arange(nxt, last + 1) - self.timing.lattice_lo
+        o = (idx + self.timing.lattice_lo) * self.onset_step  # (A,)
         starts = state.starts
-        log_wait = state.log_w[starts] - self._log_tail[:, nxt - self._lattice_lo]  # (K,)
-        log_w = self._log_mass[:, idx, None] + self.log_rate_prior[:, None, :]
+        log_wait = (
+            state.log_w[starts] - self.timing.log_tail[:, nxt - self.timing.lattice_lo]
+        )  # (K,)
+        log_w = self.timing.log_mass[:, idx, None] + self.log_rate_prior[:, None, :]
         log_w = log_w + log_wait[:, None, None]  # (K, A, M)
         # A class out of the race takes its new onsets at its most likely rate only (its
         # beam renormalises the mass at the next pruning).
@@ -292,7 +277,7 @@ class PhaseFilter:
             log_w = np.where(out[:, None, None] & central[None, None, :], -np.inf, log_w)
         over = (t_first - o)[None, :, None] * self.rates[:, None, :] >= 1.0
         log_done = state.log_w.copy()
-        tail = self._log_tail[:, last + 1 - self._lattice_lo]
+        tail = self.timing.log_tail[:, last + 1 - self.timing.lattice_lo]
         log_done[starts] = tail + log_wait
         done = np.where(over, log_w, -np.inf).reshape(k, -1)
         log_done[starts + 1] = np.logaddexp(log_done[starts + 1], _logsumexp_rows(done))
@@ -311,10 +296,6 @@ class PhaseFilter:
             last + 1,
             state.n_seen,
         )
-
-    @property
-    def _n_lattice(self) -> int:
-        return int(self._log_mass.shape[1])
 
     def _pruned(self, state: FilterState, t: float) -> FilterState:
         """Finished hypotheses merged into done, unlikely ones dropped (the lumps stay)."""
@@ -397,34 +378,3 @@ def _logsumexp_rows(x: np.ndarray) -> np.ndarray:
     safe = np.where(np.isfinite(top), top, 0.0)
     with np.errstate(divide="ignore"):
         return np.asarray(np.log(np.exp(x - safe[:, None]).sum(axis=1)) + safe)
-
-
-def _predictive(values: np.ndarray, floor: float) -> tuple[float, float, float]:
-    """Location, scale and degrees of freedom of the Student-t predictive of a new value."""
-    n = len(values)
-    if n < 2:
-        return float(values[0]), floor, 1.0
-    scale = float(np.std(values, ddof=1)) * np.sqrt(1.0 + 1.0 / n)
-    return float(np.mean(values)), max(scale, floor), float(n - 1)
-
-
-def _onsets_and_rates(model: ProMP) -> tuple[np.ndarray, np.ndarray]:
-    """Onset (in [s]) and rate ``1 / D`` (in [1/s]) of every training profile, (n_profiles,).
-
-    A profile of another shape than the model's (a demonstration the alignment kept classic)
-    is replaced by the profile of the model's shape that reaches phases 0.1 and 0.9 at the same
-    times.
-    """
-    a, b = model.shape_
-    s_lo, s_hi = special.betaincinv(a, b, [_LOW, _HIGH])
-    onsets, rates = [], []
-    for p in model.profiles_:
-        if (p.a, p.b) == (a, b):
-            onsets.append(p.delta1)
-            rates.append(1.0 / p.duration)
-        else:
-            t_lo, t_hi = p.time_of_phase([_LOW, _HIGH])
-            duration = (t_hi - t_lo) / (s_hi - s_lo)
-            onsets.append(t_lo - s_lo * duration)
-            rates.append(1.0 / duration)
-    return np.array(onsets), np.array(rates)

@@ -21,7 +21,7 @@ log-weight is its log prior plus the sum of its samples' log-densities.
 - Densities are the robust ones of
   :class:`~phasemp.recognition.observation_model.ObservationModel` on a grid of
   ``n_states`` normalised times ``s`` (``phase = I_{a,b}(s)``), between whose points the
-  means are interpolated.
+  Gaussians are interpolated (second-order accurate).
 - Adaptive restriction with a bound: every ``prune_every`` samples, hypotheses below
   ``exp(-prune)`` of the class's most likely state are dropped; what one pruning drops is less
   than ``n_hypotheses exp(-prune)`` of the class's mass, and the kept hypotheses are

@@ -7,7 +7,8 @@ layouts serve them:
 - :class:`GaussianTable`: the mean, the whitening factor ``sqrt(1/2) L^-1`` (``L L^T = cov``) and
   the normaliser of every (grid point, class), stacked into one array, so that evaluating any
   batch of (sample, class, position) triples is one gather and a handful of elementwise
-  operations. Between grid points the mean is interpolated linearly.
+  operations. Between grid points every one of them is interpolated linearly, so the
+  log-density is second-order accurate in the grid step.
 - :func:`log_normal_pairs`: moments given per sample (the covariance as its lower-triangle
   pairs), factorised by explicit formulas up to ``_EXPLICIT_DIMS`` dimensions.
 
@@ -90,9 +91,11 @@ class GaussianTable:
         Args:
             y: Samples, shape (n, n_dims) (only ``dims`` are read).
             position: Grid positions, shape (n, ...), in [0, n_grid - 1]; integers pick grid
-                points; between grid points the mean is interpolated linearly and the whitening
-                factor is the nearer point's (the covariance changes slowly along the grid, the
-                mean fast).
+                points; between grid points the mean, the whitening factor and the normaliser
+                are interpolated linearly. (The nearer point's factor, first-order accurate,
+                erred by 0.02 nats a sample on the bundled reaching models at 101 points, up to
+                0.3, where a narrow covariance changes by a few percent from one point to the
+                next; interpolated, 0.003, and four times less at each halving of the step.)
             classes: Class of each position, an integer array broadcastable to ``position``;
                 default ``arange(n_classes)`` along axis 1 of a (n, n_classes, m) position.
 
@@ -104,17 +107,14 @@ class GaussianTable:
         if position.dtype.kind in "iu":
             row = position * n_classes + k
             params = [np.take(p, row) for p in self.table]
-        else:  # the means interpolated, the factor of the nearer grid point
+        else:  # every parameter interpolated between the two grid points
             lo = np.minimum(position.astype(np.intp), self.n_grid - 2)
             frac = position - lo
             row = lo * n_classes + k
-            m = len(self.dims)
             params = []
-            for p in self.table[:m]:
+            for p in self.table:
                 low = np.take(p, row)
                 params.append(low + frac * (np.take(p, row + n_classes) - low))
-            near = row + (frac >= 0.5) * n_classes
-            params += [np.take(p, near) for p in self.table[m:]]
         shape = (len(y), *(1,) * (position.ndim - 1))
         obs = [y[:, d].reshape(shape) for d in self.dims]
         return _whitened(obs, params)

@@ -142,7 +142,8 @@ class ObservationModel:
         key = obs.tobytes()
         found = self._tables.get(key)
         if found is None:  # threads racing here compute equal factors; setdefault keeps one
-            found = self._tables.setdefault(key, GaussianTable.from_moments(obs, self.means, self.covs))
+            table = GaussianTable.from_moments(obs, self.means, self.covs)
+            found = self._tables.setdefault(key, table)
         return found
 
     def __getstate__(self) -> dict[str, Any]:

@@ -23,7 +23,7 @@ OVERHEAD = 16_000  # [bytes] of names, settings and pickle framing per object, a
 
 
 def _array_bytes(obj: object, seen: set[int] | None = None) -> int:
-    """Bytes of the distinct numpy arrays an object holds (attributes, fields, containers)."""
+    """Bytes of the distinct numpy arrays an object pickles (attributes, fields, containers)."""
     seen = set() if seen is None else seen
     if id(obj) in seen:
         return 0
@@ -37,7 +37,8 @@ def _array_bytes(obj: object, seen: set[int] | None = None) -> int:
     elif dataclasses.is_dataclass(obj) and not isinstance(obj, type):
         children = [getattr(obj, f.name) for f in dataclasses.fields(obj)]
     elif hasattr(obj, "__dict__") and type(obj).__module__.startswith("phasemp"):
-        children = list(vars(obj).values())
+        state = obj.__getstate__()  # what pickling keeps: caches a class leaves out do not count
+        children = list(state.values()) if isinstance(state, dict) else [state]
     else:
         return 0
     return sum(_array_bytes(child, seen) for child in children)

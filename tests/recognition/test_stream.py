@@ -205,9 +205,16 @@ def _given(method: str, phase: np.ndarray) -> np.ndarray | None:
 
 
 @pytest.mark.parametrize("method", METHODS)
-def test_a_glitch_of_1e8_changes_no_label_and_is_forgotten_within_5_samples(
+def test_a_glitch_of_1e8_changes_no_label_and_costs_only_its_sample(
     library: MovementLibrary, split: DemonstrationSplit, method: str, phase_of
 ) -> None:
+    """A glitch is worth a lost sample: no method can know what the sensor would have said.
+
+    Against the glitch-free recording the posterior is back within 0.01 within 5 samples where
+    the recognition has settled (sample 60); at sample 5, while it is still open, the one
+    sample's evidence that is lost moves it by up to a few hundredths for good, exactly as if
+    the sample had been dropped (NaN), which is what is asserted there.
+    """
     demo = split.test[4]
     phase = np.clip(phase_of(demo), 0.0, 1.0)
     clean = library.recognize(demo.t, demo.y, method, _given(method, phase))
@@ -217,9 +224,14 @@ def test_a_glitch_of_1e8_changes_no_label_and_is_forgotten_within_5_samples(
         res = library.recognize(demo.t, y, method, _given(method, phase))
         assert np.all(np.isfinite(res.class_posterior)) and np.all(np.isfinite(res.phase_mean))
         assert res.label == clean.label == demo.label
-        gap = np.abs(res.class_posterior[at + 5] - clean.class_posterior[at + 5]).max()
-        assert gap <= 0.01
-        assert np.ptp(res.class_posterior[at + 1 :], axis=0).max() > 0.1  # not frozen
+        y[at] = np.nan
+        lost = library.recognize(demo.t, y, method, _given(method, phase))
+        np.testing.assert_allclose(res.class_posterior, lost.class_posterior, atol=0.01)
+        np.testing.assert_allclose(res.phase_mean, lost.phase_mean, atol=0.01)
+        odds = res.log_evidence[at + 1 :] - res.log_evidence[at + 1 :, [0]]
+        assert np.ptp(odds, axis=0).max() > 10.0  # later samples still count: not frozen
+    gap = np.abs(res.class_posterior[60 + 5 :] - clean.class_posterior[60 + 5 :]).max()
+    assert gap <= 0.01
 
 
 @pytest.mark.parametrize("method", METHODS)

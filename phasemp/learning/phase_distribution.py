@@ -149,8 +149,12 @@ class PhaseQuadrature:
         batch = m.shape
         m2 = m.reshape(batch[0], -1)
         isd = np.sqrt(0.5) / np.asarray(std, dtype=float).reshape(m2.shape)
-        lp = self._log_cell - ((self._grid - m2) * isd) ** 2
+        lp = self._grid - m2  # in place from here on: fewer fresh arrays, fewer page faults
+        lp *= isd
+        np.square(lp, out=lp)
+        np.subtract(self._log_cell, lp, out=lp)
         top = np.maximum.reduce(lp, axis=0)
-        terms = np.exp(np.maximum(lp - top, _EXP_FLOOR))
-        log_norm = np.log(np.add.reduce(terms, axis=0)) + top
+        terms = np.subtract(lp, top)
+        np.maximum(terms, _EXP_FLOOR, out=terms)
+        log_norm = np.log(np.add.reduce(np.exp(terms, out=terms), axis=0)) + top
         return lp.reshape(len(self.phase_grid), *batch), log_norm.reshape(batch)

@@ -14,7 +14,8 @@ log-weight is its log prior plus the sum of its samples' log-densities.
   of the training values (``n - 1`` degrees of freedom, scale ``std * sqrt(1 + 1/n)``, with a
   floor), so a handful of demonstrations gives a broad, heavy-tailed prior and many a narrow
   one. Rates sit on ``n_rates`` nodes over +-4 scales; onsets on a lattice of step
-  ``onset_step`` in time, unbounded towards the future.
+  ``onset_step`` in time (by default ``onset_resolution`` of the shortest training duration),
+  unbounded towards the future.
 - A hypothesis whose onset has not come is at phase 0, one whose movement is over at phase 1;
   each of these two groups shares one density from then on and is kept as a single state
   ("waiting", "done"), so a stream may rest for any time before the movement.
@@ -23,21 +24,25 @@ log-weight is its log prior plus the sum of its samples' log-densities.
   ``n_states`` normalised times ``s`` (``phase = I_{a,b}(s)``), between whose points the
   Gaussians are interpolated (second-order accurate).
 - Adaptive restriction with a bound: every ``prune_every`` samples, hypotheses below
-  ``exp(-prune)`` of the class's most likely state are dropped; what one pruning drops is less
-  than ``n_hypotheses exp(-prune)`` of the class's mass, and the kept hypotheses are
-  renormalised to the class's mass (so a class's log-likelihood never jumps at a pruning, and
-  each sample's increment stays a weighted mean of its densities). A class that has fallen
-  ``out_of_race`` nats behind the best (its reported posterior is then at its floor, see
-  ``max_log_odds``) keeps only its ``beam`` most likely hypotheses: a far class's samples all
-  sit at the outlier floor, where its hypotheses tie and would otherwise never be pruned. Its
-  new onsets come at its most likely rate only.
+  ``exp(-prune)`` of the most likely one of their class and rate node are dropped, and so are
+  the rate nodes whose best is ``out_of_race`` nats below the class's most likely state; what one
+  pruning drops is less than ``n_hypotheses exp(-min(prune, out_of_race))`` of the class's mass,
+  and the kept hypotheses are renormalised to the class's mass (so a class's
+  log-likelihood never jumps at a pruning, and each sample's increment stays a weighted mean of
+  its densities). Per rate node, because under a skewed speed profile the rate that explains a
+  movement's first half best is not the one that explains all of it (the log-likelihood ratio of
+  two rates swings by hundreds of nats within a movement); ``prune`` defaults to ``prune_every``
+  times the most one sample can move two states' log-odds, which the samples between two
+  prunings cannot overcome. A class that has fallen ``out_of_race`` nats behind the best (its
+  reported posterior is then at its floor, see ``max_log_odds``) keeps only its ``beam`` most
+  likely hypotheses: a far class's samples all sit at the outlier floor, where its hypotheses
+  tie and would otherwise never be pruned. Its new onsets come at its most likely rate only.
 
 The prior is :class:`~phasemp.recognition.timing_prior.TimingPrior`'s.
 """
 
 from __future__ import annotations
 
-import functools
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
 
@@ -45,44 +50,12 @@ import numpy as np
 from scipy import special
 
 from phasemp.learning.promp import ProMP
+from phasemp.recognition.filter_state import FilterState, segment_logsumexp, segment_starts
 from phasemp.recognition.observation_model import ObservationModel
 from phasemp.recognition.phase_grid import neighbours
 from phasemp.recognition.timing_prior import TimingPrior
 
-__all__ = ["FilterOutput", "FilterState", "PhaseFilter"]
-
-
-@dataclass(frozen=True)
-class FilterState:
-    """The filter's posterior after some samples (never modified: each step makes a new one).
-
-    The hypotheses of all classes lie in flat arrays, grouped by class; each class's group
-    starts with its two lumped states, "waiting" (phase 0, the onsets to come) and "done"
-    (phase 1, the movements that are over), followed by its live hypotheses.
-
-    Attributes:
-        klass: Class of each entry, shape (n_entries,), nondecreasing.
-        onset: Onset of each entry, shape (n_entries,), in [s] since t0 (0 for the lumps).
-        rate: Its rate, shape (n_entries,), in [1/s] (0 for the lumps).
-        log_w: Log prior plus log-likelihood of the samples so far, shape (n_entries,); for
-            "waiting" the prior is the mass of the onsets to come.
-        log_total: Log-likelihood of the samples so far per class, shape (n_classes,).
-        next_onset: Lattice index of the next onset to come.
-        n_seen: Number of samples taken in.
-    """
-
-    klass: np.ndarray
-    onset: np.ndarray
-    rate: np.ndarray
-    log_w: np.ndarray
-    log_total: np.ndarray
-    next_onset: int
-    n_seen: int
-
-    @functools.cached_property
-    def starts(self) -> np.ndarray:
-        """Index of each class's first entry (its "waiting" state), shape (n_classes,)."""
-        return _starts(self.klass)
+__all__ = ["FilterOutput", "PhaseFilter"]
 
 
 @dataclass(frozen=True)
@@ -109,8 +82,13 @@ class PhaseFilter:
         outlier_box: As for the observation model, shape (2, n_dims).
         n_states: Number of grid points of the normalised time s (>= 2).
         n_rates: Number of rate nodes per class (>= 1).
-        onset_step: Step of the onset lattice, in [s] (> 0).
-        prune: Hypotheses below ``exp(-prune)`` of the most likely state are dropped (> 0).
+        onset_step: Step of the onset lattice, in [s] (> 0); None: ``onset_resolution`` times
+            the shortest training duration of the library.
+        onset_resolution: Step of the onset lattice as a fraction of the shortest training
+            duration (in normalised time: the resolution of s for the fastest movement).
+        prune: Hypotheses below ``exp(-prune)`` of the most likely of their class and rate
+            node are dropped (> 0); None: ``prune_every`` times the most one sample can move
+            the log-odds of two states (``emission.max_sample_log_odds``).
         prune_every: Pruning happens when the number of samples seen is a multiple of this.
         out_of_race: A class whose log-likelihood is this many nats below the best class's
             (whose reported posterior is then at its floor) keeps only its ``beam`` most likely
@@ -134,8 +112,9 @@ class PhaseFilter:
         outlier_box: np.ndarray,
         n_states: int = 101,
         n_rates: int = 15,
-        onset_step: float = 0.04,
-        prune: float = 25.0,
+        onset_step: float | None = None,
+        onset_resolution: float = 0.04,
+        prune: float | None = None,
         prune_every: int = 8,
         out_of_race: float = 600.0,
         beam: int = 16,
@@ -148,11 +127,20 @@ class PhaseFilter:
         self.emission = ObservationModel(
             models, self.class_phases, outlier_probability, outlier_box
         )
-        self.onset_step, self.prune, self.prune_every = float(onset_step), prune, prune_every
+        self.prune_every = int(prune_every)
+        self.prune = (
+            self.prune_every * self.emission.max_sample_log_odds if prune is None else float(prune)
+        )
         self.out_of_race, self.beam = float(out_of_race), int(beam)
         self.timing = TimingPrior.from_models(
-            models, n_rates, self.onset_step, onset_scale_floor, log_rate_scale_floor
+            models,
+            n_rates,
+            onset_step,
+            onset_resolution,
+            onset_scale_floor,
+            log_rate_scale_floor,
         )
+        self.onset_step = self.timing.onset_step
 
     @property
     def rates(self) -> np.ndarray:
@@ -176,8 +164,10 @@ class PhaseFilter:
         log_w = np.zeros(2 * k)
         log_w[0::2] = self.timing.log_tail[:, 0]  # all onsets to come
         log_w[1::2] = -np.inf
-        zero = np.zeros(2 * k)
-        return FilterState(klass, zero, zero, log_w, np.zeros(k), self.timing.lattice_lo, 0)
+        zero, no_node = np.zeros(2 * k), np.full(2 * k, -1)
+        return FilterState(
+            klass, zero, zero, no_node, log_w, np.zeros(k), self.timing.lattice_lo, 0
+        )
 
     def run(
         self,
@@ -286,11 +276,13 @@ class PhaseFilter:
         new_k = np.repeat(np.arange(k), len(o) * m)[keep]
         new_o = np.tile(np.repeat(o, m), k)[keep]
         new_r = np.tile(self.rates, (1, len(o))).reshape(-1)[keep]
+        new_n = np.tile(np.arange(m), k * len(o))[keep]
         at = np.searchsorted(state.klass, new_k, side="right")  # after each class's entries
         return FilterState(
             np.insert(state.klass, at, new_k),
             np.insert(state.onset, at, new_o),
             np.insert(state.rate, at, new_r),
+            np.insert(state.node, at, new_n),
             np.insert(log_done, at, new_w),
             state.log_total,
             last + 1,
@@ -307,10 +299,9 @@ class PhaseFilter:
         k = self.n_classes
         finished = np.full(k, -np.inf)
         if np.any(over):
-            finished = _segment_logsumexp(np.where(over, log_w, -np.inf), starts)
+            finished = segment_logsumexp(np.where(over, log_w, -np.inf), starts)
             log_w[starts + 1] = np.logaddexp(log_w[starts + 1], finished)
-        best = np.maximum.reduceat(log_w, starts)
-        keep = lump | (~over & (log_w >= (best - self.prune)[state.klass]))
+        keep = lump | (~over & self._kept(state, np.where(over, -np.inf, log_w)))
         out = state.log_total < state.log_total.max() - self.out_of_race
         if np.any(out):  # those keep their `beam` best
             order = np.lexsort((-log_w, state.klass))
@@ -320,17 +311,32 @@ class PhaseFilter:
         # The kept hypotheses carry the class's whole mass (a beam renormalises), so that the
         # log-likelihood of every class is what it was and each increment stays a weighted
         # mean of the sample's densities, whatever was dropped.
-        klass, log_w = state.klass[keep], log_w[keep]
-        starts = _starts(klass)
-        log_w += (state.log_total - _segment_logsumexp(log_w, starts))[klass]
-        return FilterState(
-            klass,
-            state.onset[keep],
-            state.rate[keep],
-            log_w,
-            state.log_total,
-            state.next_onset,
-            state.n_seen,
+        log_w = log_w[keep]
+        log_w += (state.log_total - segment_logsumexp(log_w, segment_starts(state.klass[keep])))[
+            state.klass[keep]
+        ]
+        return state.subset(keep, log_w)
+
+    def _kept(self, state: FilterState, log_w: np.ndarray) -> np.ndarray:
+        """Whether each entry is kept by the pruning, shape (n_entries,).
+
+        Kept: within ``prune`` of the most likely hypothesis of its class and rate node, that
+        one within ``out_of_race`` of its class's most likely state.
+
+        Pruning per rate node: under a timing the profile family only approximates (a skewed
+        speed profile), the rate that explains the first half of a movement best need not be
+        the one that explains it all, and the likelihood ratio of two rates swings by hundreds
+        of nats within a movement; a threshold across the class's rates drops the right one.
+        """
+        m = self.rates.shape[1]
+        group = state.klass * (m + 1) + state.node + 1  # the lumps: group 0 of their class
+        best = np.full(self.n_classes * (m + 1), -np.inf)
+        np.maximum.at(best, group, log_w)
+        class_best = best.reshape(self.n_classes, m + 1).max(axis=1)
+        node_best = best[group]
+        return np.asarray(
+            (log_w >= node_best - self.prune)
+            & (node_best >= class_best[state.klass] - self.out_of_race)
         )
 
     def _phase(self, s: np.ndarray, klass: np.ndarray) -> np.ndarray:
@@ -354,20 +360,6 @@ class PhaseFilter:
         weight = np.concatenate([w * (1.0 - frac), w * frac], axis=1).ravel()
         out = np.bincount(index, weight, minlength=n * self.n_classes * j)
         return out.reshape(n, self.n_classes, j)
-
-
-def _starts(klass: np.ndarray) -> np.ndarray:
-    """Index of the first entry of each class in a nondecreasing class array."""
-    return np.concatenate([[0], np.flatnonzero(klass[1:] != klass[:-1]) + 1])
-
-
-def _segment_logsumexp(x: np.ndarray, starts: np.ndarray) -> np.ndarray:
-    """Log-sum-exp of each segment of x (all of whose segments hold an entry), (n_segments,)."""
-    top = np.maximum.reduceat(x, starts)
-    safe = np.where(np.isfinite(top), top, 0.0)
-    seg = np.repeat(np.arange(len(starts)), np.diff(np.append(starts, len(x))))
-    with np.errstate(divide="ignore"):
-        return np.asarray(np.log(np.add.reduceat(np.exp(x - safe[seg]), starts)) + safe)
 
 
 def _logsumexp_rows(x: np.ndarray) -> np.ndarray:

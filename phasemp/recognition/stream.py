@@ -23,7 +23,7 @@ from numpy.typing import ArrayLike
 from phasemp.demonstration import check_times
 from phasemp.errors import InvalidDemonstrationError, InvalidParameterError, UnknownNameError
 from phasemp.recognition.evidence import Evidence, Terms
-from phasemp.recognition.phase_filter import FilterState
+from phasemp.recognition.filter_state import FilterState
 from phasemp.recognition.result import (
     METHODS,
     PhaseEstimateFunction,

@@ -6,7 +6,11 @@ class: onset and log-rate independent, each the Student-t predictive of a normal
 training values (``n - 1`` degrees of freedom, scale ``std * sqrt(1 + 1/n)``, with a floor), so a
 handful of demonstrations gives a broad, heavy-tailed prior and many a narrow one. Rates sit on
 nodes over +-4 scales; onsets on a lattice of fixed step in time, from 4 scales before the
-class's mean (the mass before is the first point's) up to 200 scales after it.
+class's mean (the mass before is the first point's) up to 200 scales after it. The step is by
+default a fixed fraction of the library's shortest training duration: a step shifts the
+normalised time of the fastest movement by that fraction, whatever the library's time scale
+(on 0.5 s reaches a lattice of 0.04 s put the filter's phase 0.1 off mid-movement and its
+predictions behind the unconditioned mean; on 3 s strokes it is fine).
 
 Training profiles of another shape than the class's (kept classic by the alignment) enter as
 the profile of the class's shape that passes phases 0.1 and 0.9 at the same times.
@@ -60,7 +64,8 @@ class TimingPrior:
         cls,
         models: Sequence[ProMP],
         n_rates: int,
-        onset_step: float,
+        onset_step: float | None,
+        onset_resolution: float,
         onset_scale_floor: float,
         log_rate_scale_floor: float,
     ) -> TimingPrior:
@@ -69,11 +74,15 @@ class TimingPrior:
         Args:
             models: Fitted ProMPs, one per class.
             n_rates: Number of rate nodes (>= 1).
-            onset_step: Step of the onset lattice, in [s] (> 0).
+            onset_step: Step of the onset lattice, in [s] (> 0); None: ``onset_resolution``
+                times the shortest training duration.
+            onset_resolution: See ``onset_step``, a fraction of a duration (> 0).
             onset_scale_floor: Least scale of the onset prior, in [s].
             log_rate_scale_floor: Least scale of the log-rate prior.
         """
         timing = [_onsets_and_rates(m) for m in models]
+        if onset_step is None:
+            onset_step = onset_resolution / max(float(r.max()) for _, r in timing)
         onset = np.array([_predictive(o, onset_scale_floor) for o, _ in timing])  # (K, 3)
         log_rate = np.array([_predictive(np.log(r), log_rate_scale_floor) for _, r in timing])
         z = np.linspace(-_NODES, _NODES, int(n_rates)) if n_rates > 1 else np.zeros(1)

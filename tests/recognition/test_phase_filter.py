@@ -1,6 +1,9 @@
 """Tests of PhaseFilter (phasemp/recognition/phase_filter.py): recognition method "filter"."""
 
+from collections.abc import Callable
+
 import numpy as np
+import pytest
 from scipy import special, stats
 
 from phasemp.demonstration import DemonstrationSplit
@@ -103,3 +106,43 @@ def test_a_stream_that_rests_long_before_the_movement_waits_for_it(
     assert res.label == demo.label
     assert res.phase_mean[299] < 0.05  # still waiting at phase 0 after 3 s of rest
     assert res.phase_mean[-1] > 0.9
+
+
+def speed_change(u: np.ndarray) -> np.ndarray:
+    """Normalised time of a movement that goes at 2/3 of its mean speed, then at twice that."""
+    return np.where(u < 0.5, 2.0 * u / 3.0, 1.0 / 3.0 + 4.0 * (u - 0.5) / 3.0)
+
+
+@pytest.mark.parametrize(
+    "timing",
+    [lambda u: u**0.6, lambda u: u**1.6, speed_change],
+    ids=["fast-then-slow", "slow-then-fast", "speed-change"],
+)
+def test_pruning_keeps_the_rate_that_explains_a_skewed_movement_by_its_end(
+    library: MovementLibrary, timing: Callable[[np.ndarray], np.ndarray]
+) -> None:
+    # A movement of class 0 whose normalised time is skewed (fast then slow, or slow then fast)
+    # or changes speed mid-movement: the rate that fits its first half best is not the one that
+    # fits it all.
+    # Pruning across the class's rates, or by a threshold below what the samples between two
+    # prunings can swing, drops the latter mid-movement (70-130 nats lost by the end); per rate
+    # node and with the default threshold it stays, and by the end of the movement the pruned
+    # filter's log-likelihood is the exact one's.
+    model = library.models[0]
+    profile = model.profiles_[0]
+    rng = np.random.default_rng(3)
+    t = np.arange(0.0, 0.3 + 1.1 * profile.duration, 0.01)
+    s = timing(np.clip((t - 0.3) / profile.duration, 0.0, 1.0))
+    y = model.mean(special.betainc(*model.shape_, s))
+    y = y + rng.normal(scale=0.5 * np.sqrt(model.cov_y_.diagonal()), size=y.shape)
+    pruned = library.evidence.phase_filter
+    exact = PhaseFilter(
+        library.models,
+        outlier_probability=1e-3,
+        outlier_box=library.evidence.observation.outlier_box,
+        prune=1e9,
+        out_of_race=1e9,
+    )
+    got, want = (f.run(f.initial_state(), t, y, False).increment for f in (pruned, exact))
+    end = int(np.searchsorted(t, 0.3 + profile.duration))  # the movement's last sample
+    np.testing.assert_allclose(got[:end, 0].sum(), want[:end, 0].sum(), rtol=0, atol=1.0)

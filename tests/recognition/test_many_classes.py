@@ -110,10 +110,10 @@ def test_the_filter_is_as_accurate_as_the_integral_and_dtw_from_a_third_of_the_w
 @pytest.mark.xfail(
     strict=True,
     reason="issue 13, open: at 20 % the filter is 0.75 against the integral's 0.80 and DTW's "
-    "0.78, all three "
-    "misses of class s03, whose alignment puts two of its four onsets 0.25-0.32 s before their "
-    "recordings (which rest first); its mean at phase 0 is then an extrapolation 2.5 mm off "
-    "the start, which the filter's waiting state pays for while the movement rests",
+    "0.78; of the five recordings only the filter misses there, three are of class s03, whose "
+    "alignment puts two of its four onsets 0.25-0.32 s before their recordings (which rest "
+    "first), so that its mean at phase 0 is an extrapolation 2.5 mm off the start, which the "
+    "filter's waiting state pays for while the movement rests",
 )
 def test_the_filter_is_as_accurate_as_the_integral_and_dtw_at_every_tenth(
     accuracies: dict[str, np.ndarray],

@@ -16,6 +16,8 @@ the joint axes, inflated by 10%): conservative advancement.
 
 from __future__ import annotations
 
+import bisect
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -30,6 +32,7 @@ from phasemp.kinematics.robot import RobotModel
 __all__ = ["ClearanceReport", "CollisionChecker"]
 
 _SAFETY = 1.1  # the approach-speed bound is inflated by this factor
+_BLOCK = 64  # samples per block of the window maxima
 
 
 @dataclass(frozen=True)
@@ -116,21 +119,31 @@ class CollisionChecker:
         self._setup_arrays()
 
     def _setup_arrays(self) -> None:
-        """Per geometry: its ball, joint, placement, and the joints that move it."""
+        """Per geometry: its ball in its joint's frame; per (geometry, joint): the chain."""
         objects = self.geometry.geometryObjects
         model = self.robot.model
         self._request = coal.DistanceRequest()
-        self._balls = np.array([_ball(o) for o in objects]).reshape(-1, 4)
+        balls = np.array([_ball(o) for o in objects]).reshape(-1, 4)
         self._joints = np.array([o.parentJoint for o in objects], dtype=int)
+        centres = [o.placement.act(np.array(c)) for o, c in zip(objects, balls[:, :3], strict=True)]
+        self._radii = balls[:, 3]
         self._rotations = np.array([o.placement.rotation for o in objects]).reshape(-1, 3, 3)
         self._translations = np.array([o.placement.translation for o in objects]).reshape(-1, 3)
-        self._moves = np.zeros((len(objects), model.njoints - 1))  # joint j at column j - 1
-        for g, joint in enumerate(self._joints):
-            for j in list(model.supports[int(joint)])[1:]:
-                self._moves[g, j - 1] = 1.0
-        kinds = [model.joints[j].shortname() for j in range(1, model.njoints)]
-        self._revolute = np.array([0.0 if "JointModelP" in k else 1.0 for k in kinds])
-        self._velocity = np.array([model.idx_vs[j] for j in range(1, model.njoints)], dtype=int)
+        # [R | p] rows of every joint, side by side, times this give the world ball centres
+        self._points = np.zeros((4 * model.njoints, len(objects)))
+        for g, (joint, centre) in enumerate(zip(self._joints, centres, strict=True)):
+            self._points[4 * joint : 4 * joint + 4, g] = (*centre, 1.0)
+        kinds = [model.joints[j].shortname() for j in range(model.njoints)]
+        revolute = np.array([0.0 if "JointModelP" in k else 1.0 for k in kinds])
+        # (geometry, joint) for every joint moving a geometry
+        chain = [
+            (g, j) for g, b in enumerate(self._joints) for j in list(model.supports[int(b)])[1:]
+        ]
+        self._chain = np.array(chain, dtype=int).reshape(-1, 2)
+        self._chain_revolute = revolute[self._chain[:, 1]]
+        self._chain_velocity = np.array([model.idx_vs[j] for _, j in chain], dtype=int)
+        self._chain_sum = np.zeros((len(chain), len(objects)))  # sums over each geometry's chain
+        self._chain_sum[np.arange(len(chain)), self._chain[:, 0]] = 1.0
 
     def check(
         self,
@@ -154,121 +167,174 @@ class CollisionChecker:
             The report; a pair's distance is below its margin exactly when some sample is too
             near.
         """
-        R, p, centres, speeds = self._world(joint_frames(self.robot, q), qd)
         a, b = self.pairs[:, 0], self.pairs[:, 1]
-        gap = np.linalg.norm(centres[:, a] - centres[:, b], axis=2)
-        bounds = gap - self._balls[a, 3] - self._balls[b, 3]  # (n, n_pairs) lower bounds
+        frames = joint_frames(self.robot, q)
+        centres = self._centres(frames)
+        gaps = _lengths(centres[:, :, a] - centres[:, :, b])
+        bounds = gaps - self._radii[a] - self._radii[b]  # (n, n_pairs) lower bounds
+        speeds = self._speeds(frames, centres, qd)
         dt = float(t[1] - t[0]) if t.size > 1 else 1.0
         margins = np.full(self.pairs.shape[0], float(margin))
         if self_margins is not None:
             margins[: self.n_self] = self_margins
-        distances, samples = np.full(margins.size, np.inf), np.zeros(margins.size, dtype=int)
+        horizons = np.where(np.arange(margins.size) >= self.n_self, self.horizon, 0.0)
+        near = bounds < margins + horizons  # (n, n_pairs): where a ball bound cannot decide
+        distances, samples = bounds.min(axis=0), bounds.argmin(axis=0)
         n_exact = 0
-        for i in range(margins.size):
-            horizon = self.horizon if i >= self.n_self else 0.0
+        for i in np.flatnonzero(near.any(axis=0)):
             speed = _SAFETY * (speeds[:, a[i]] + speeds[:, b[i]])
-            pair = (int(a[i]), int(b[i]))
-            distances[i], samples[i], count = self._pair(
-                R, p, bounds[:, i], speed, pair, (margins[i], horizon), dt
+            distances[i], samples[i], count = self._advance(
+                int(i), frames, np.flatnonzero(near[:, i]), speed, (float(margins[i]), dt)
             )
             n_exact += count
+        return self._report(t, distances, samples, margins, float(margin), n_exact)
+
+    def _report(
+        self,
+        t: np.ndarray,
+        distances: np.ndarray,
+        samples: np.ndarray,
+        margins: np.ndarray,
+        margin: float,
+        n_exact: int,
+    ) -> ClearanceReport:
         per_obstacle = np.full(len(self.obstacles), np.inf)
-        for i in range(self.n_self, margins.size):
-            k = int(b[i]) - self.n_robot
-            per_obstacle[k] = min(per_obstacle[k], distances[i])
+        owners = self.pairs[self.n_self :, 1] - self.n_robot
+        np.minimum.at(per_obstacle, owners, distances[self.n_self :])
         if not margins.size:
             return ClearanceReport(np.inf, None, None, per_obstacle, margin, 0, distances, margins)
         i = int(np.argmin(distances))
         names = [o.name for o in self.geometry.geometryObjects]
+        a, b = self.pairs[i]
         return ClearanceReport(
             float(distances[i]),
-            (names[a[i]], names[b[i]]),
+            (names[a], names[b]),
             float(t[samples[i]]),
             per_obstacle,
-            float(margin),
+            margin,
             n_exact,
             distances,
             margins,
         )
 
-    def _world(
-        self, frames: np.ndarray, qd: np.ndarray
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """Placements of every geometry in the world, their balls and approach-speed bounds.
+    def _centres(self, frames: np.ndarray) -> np.ndarray:
+        """World ball centres of every geometry, shape (n, 3, n_geoms), in [m].
 
-        Returns:
-            Rotations (n, n_geoms, 3, 3), positions (n, n_geoms, 3) [m], ball centres
-            (n, n_geoms, 3) [m], and bounds (n, n_geoms) [m/s] on the speed of any point of
-            each geometry (``sum_j |qd_j| (lever_j + radius)`` over the joints moving it).
+        Args:
+            frames: Joint placements, shape (n, njoints, 4, 4) (:func:`joint_frames`).
         """
-        F = frames[:, self._joints]  # (n, G, 4, 4)
-        R = F[..., :3, :3] @ self._rotations
-        p = np.einsum("ngij,gj->ngi", F[..., :3, :3], self._translations) + F[..., :3, 3]
-        centres = np.einsum("ngij,gj->ngi", R, self._balls[:, :3]) + p
-        origins = frames[:, 1:, :3, 3]  # (n, J, 3)
-        lever = np.linalg.norm(centres[:, :, None, :] - origins[:, None, :, :], axis=3)
-        lever = (lever + self._balls[None, :, 3, None]) * self._revolute
-        lever = lever + (1.0 - self._revolute)  # prismatic: the joint speed itself
-        rates = np.abs(qd[:, self._velocity])
-        speeds = np.einsum("ngj,nj,gj->ng", lever, rates, self._moves)
-        return R, p, centres, speeds
+        n = frames.shape[0]
+        rows = np.ascontiguousarray(frames[:, :, :3, :].transpose(0, 2, 1, 3)).reshape(3 * n, -1)
+        return (rows @ self._points).reshape(n, 3, -1)
 
-    def _pair(
+    def _speeds(self, frames: np.ndarray, centres: np.ndarray, qd: np.ndarray) -> np.ndarray:
+        """Bounds (n, n_geoms) [m/s] on the speed of any point of each geometry.
+
+        ``sum_j |qd_j| (|c - o_j| + r)`` over the revolute joints ``j`` moving the geometry
+        (``|qd_j|`` over the prismatic ones), ``c`` its ball's centre, ``r`` the ball's radius
+        and ``o_j`` the joint's origin in the world: a point ``x`` of the ball moves at most at
+        ``sum_j |qd_j| |x - o_j|``, and ``|x - o_j| <= |c - o_j| + r``.
+
+        Args:
+            frames: Joint placements, shape (n, njoints, 4, 4).
+            centres: World ball centres, shape (n, 3, n_geoms), in [m].
+            qd: Joint velocities, shape (n, n_v), in [rad/s].
+        """
+        g, j = self._chain[:, 0], self._chain[:, 1]
+        origins = frames[:, :, :3, 3].transpose(0, 2, 1)  # (n, 3, njoints)
+        arms = _lengths(centres[:, :, g] - origins[:, :, j])
+        lever = (arms + self._radii[g]) * self._chain_revolute + (1.0 - self._chain_revolute)
+        rates = np.abs(qd[:, self._chain_velocity])  # (n, n_chain)
+        return np.asarray((rates * lever) @ self._chain_sum)
+
+    def _advance(
         self,
-        R: np.ndarray,
-        p: np.ndarray,
-        bound: np.ndarray,
+        pair: int,
+        frames: np.ndarray,
+        near: np.ndarray,
         speed: np.ndarray,
-        pair: tuple[int, int],
-        margin_horizon: tuple[float, float],
-        dt: float,
+        margin_dt: tuple[float, float],
     ) -> tuple[float, int, int]:
-        """Smallest distance of one pair over the samples: (distance [m], sample, n_exact).
+        """One pair's smallest exact distance over its ``near`` samples: (d [m], sample, n_exact).
 
-        Where the distance is below the margin the same bound skips the samples that cannot
-        get back above it: a violation is certain there, its depth is not needed to the sample.
+        Conservative advancement: where the distance is below the margin the same bound skips
+        the samples that cannot get back above it (a violation is certain there, its depth is
+        not needed to the sample).
+        Each distance is a fresh coal call (Pinocchio's ``computeDistance`` warm-starts GJK from
+        the previous call, which moves a distance by up to about 4e-8 m with the call history).
         """
-        margin, horizon = margin_horizon
-        near = np.flatnonzero(bound < margin + horizon)
-        if not near.size:
-            return float(bound.min()), int(bound.argmin()), 0
-        a, b = pair
-        best, k_best, count, n, i = np.inf, -1, 0, bound.size, 0
-        while i < near.size:
-            k = int(near[i])
-            d = self._distance(a, b, (R[k, a], p[k, a]), (R[k, b], p[k, b]))
+        margin, dt = margin_dt
+        a, b = (int(g) for g in self.pairs[pair])
+        objects = self.geometry.geometryObjects
+        shape_a, shape_b = objects[a].geometry, objects[b].geometry
+        Ra, pa = self._placements(frames[near], a)
+        Rb, pb = self._placements(frames[near], b)
+        samples, speeds = near.tolist(), _WindowMax(speed)  # this loop is scalar: Python lists
+        best, k_best, count, i = math.inf, -1, 0, 0
+        while i < len(samples):
+            k = samples[i]
+            result = coal.DistanceResult()
+            Ta, Tb = coal.Transform3s(Ra[i], pa[i]), coal.Transform3s(Rb[i], pb[i])
+            coal.distance(shape_a, Ta, shape_b, Tb, self._request, result)
+            d = float(result.min_distance)
             count += 1
             if d < best:
                 best, k_best = d, k
-            i = int(np.searchsorted(near, k + _certified(abs(d - margin), speed, k, dt, n)))
+            i = bisect.bisect_left(samples, k + _certified(abs(d - margin), speeds, k, dt))
         return best, k_best, count
 
-    def _distance(
-        self,
-        a: int,
-        b: int,
-        placed_a: tuple[np.ndarray, np.ndarray],
-        placed_b: tuple[np.ndarray, np.ndarray],
-    ) -> float:
-        objects = self.geometry.geometryObjects
-        result = coal.DistanceResult()
-        Ta, Tb = coal.Transform3s(*placed_a), coal.Transform3s(*placed_b)
-        coal.distance(objects[a].geometry, Ta, objects[b].geometry, Tb, self._request, result)
-        return float(result.min_distance)
+    def _placements(self, frames: np.ndarray, g: int) -> tuple[np.ndarray, np.ndarray]:
+        """World rotations (m, 3, 3) and positions (m, 3) [m] of geometry ``g`` at the frames."""
+        F = frames[:, self._joints[g]]
+        R = F[:, :3, :3] @ self._rotations[g]
+        return R, F[:, :3, :3] @ self._translations[g] + F[:, :3, 3]
 
 
-def _certified(reach: float, speed: np.ndarray, k: int, dt: float, n: int) -> int:
+def _lengths(vectors: np.ndarray) -> np.ndarray:
+    """Euclidean norms over axis 1 of (n, 3, m) vectors: shape (n, m)."""
+    return np.asarray(np.sqrt(np.einsum("nic,nic->nc", vectors, vectors)))
+
+
+def _certified(reach: float, speed: _WindowMax, k: int, dt: float) -> int:
     """Samples after ``k`` that cannot close a gap of ``reach`` [m] at the bounded speed."""
-    if not np.isfinite(reach):
+    n = speed.n
+    if not math.isfinite(reach):
         return n
     if reach <= 0.0:
         return 1
-    first = speed[k]
-    if first <= 0.0 and speed[k:].max() <= 0.0:
+    first = speed.values[k]
+    if first <= 0.0 and speed(k, n) <= 0.0:
         return n
     guess = int(reach / (max(first, 1e-12) * dt))
-    window = speed[k : min(n, k + guess + 2)].max()
+    window = speed(k, min(n, k + guess + 2))
     return max(1, int(reach / (max(window, 1e-12) * dt)))
+
+
+class _WindowMax:
+    """The largest of a pair's approach-speed bounds over any window of samples.
+
+    The maxima of blocks of :data:`_BLOCK` samples answer the inner part of a window, the
+    samples themselves its ends: a few microseconds per window whatever its length.
+    """
+
+    def __init__(self, speed: np.ndarray) -> None:
+        self.n = speed.size
+        self.values = speed.tolist()
+        padded = np.full(-(-self.n // _BLOCK) * _BLOCK, -np.inf)
+        padded[: self.n] = speed
+        self.blocks = padded.reshape(-1, _BLOCK).max(axis=1).tolist()
+
+    def __call__(self, start: int, stop: int) -> float:
+        """The largest value of the samples ``start`` to ``stop - 1`` (a non-empty window)."""
+        first, last = -(-start // _BLOCK), stop // _BLOCK  # whole blocks first to last - 1
+        if first >= last:
+            return max(self.values[start:stop])
+        out = max(self.blocks[first:last])
+        if start < first * _BLOCK:
+            out = max(out, *self.values[start : first * _BLOCK])
+        if last * _BLOCK < stop:
+            out = max(out, *self.values[last * _BLOCK : stop])
+        return out
 
 
 def _hull(points: np.ndarray) -> coal.ConvexBase:

@@ -129,8 +129,10 @@ def _fit(cloud: np.ndarray, per_body: int) -> list[tuple[np.ndarray, float]]:
 def joint_frames(robot: RobotModel, q: np.ndarray) -> np.ndarray:
     """Placements of every joint of ``robot.model`` in the world for a batch of configurations.
 
-    Vectorised over the batch (Pinocchio's forwardKinematics one configuration at a time in a
-    Python loop was measured at about 10 us per configuration, this at under 1 us).
+    Vectorised over the batch: each joint's rotation is its parent's times a constant, turned
+    about the joint's axis column by column (Pinocchio's forwardKinematics one configuration at
+    a time in a Python loop, reading the placements back, was measured at about 6 us per
+    configuration on the Panda; this at under 0.5 us).
 
     Args:
         robot: The robot (1-DoF revolute or prismatic joints).
@@ -141,18 +143,48 @@ def joint_frames(robot: RobotModel, q: np.ndarray) -> np.ndarray:
     """
     model = robot.model
     n = q.shape[0]
-    out = np.empty((n, model.njoints, 4, 4))
-    out[:, 0] = np.eye(4)
+    out = np.zeros((n, model.njoints, 4, 4))
+    out[:, :, 3, 3] = 1.0
+    out[:, 0, :3, :3] = np.eye(3)
+    rotations, positions = [np.broadcast_to(np.eye(3), (n, 3, 3))], [np.zeros((n, 3))]
     for j in range(1, model.njoints):
-        parent = out[:, model.parents[j]] @ model.jointPlacements[j].homogeneous
-        motion = np.broadcast_to(np.eye(4), (n, 4, 4)).copy()
+        placement, parent = model.jointPlacements[j], model.parents[j]
         axis, revolute = _joint_axis(model.joints[j])
-        angle = q[:, model.idx_qs[j]]
+        x = q[:, model.idx_qs[j]]
+        R_parent = rotations[parent]
+        p = _times(R_parent, placement.translation) + positions[parent]
         if revolute:
-            motion[:, :3, :3] = _rotations(axis, angle)
+            basis = _axis_basis(axis)  # columns u, v, axis: the joint turns about the third one
+            R = _times(
+                R_parent, placement.rotation if basis is None else placement.rotation @ basis
+            )
+            R = _turned(R, np.cos(x)[:, None], np.sin(x)[:, None])
+            if basis is not None:
+                R = _times(R, basis.T)
         else:
-            motion[:, :3, 3] = angle[:, None] * axis
-        out[:, j] = parent @ motion
+            R = _times(R_parent, placement.rotation)
+            p = p + _times(R, axis) * x[:, None]
+        rotations.append(R)
+        positions.append(p)
+        out[:, j, :3, :3], out[:, j, :3, 3] = R, p
+    return out
+
+
+def _times(R: np.ndarray, M: np.ndarray) -> np.ndarray:
+    """``R_k @ M`` for a batch R (n, 3, 3) and a constant M (3, 3) or (3,), as one product."""
+    rows = np.ascontiguousarray(R).reshape(-1, 3) @ M
+    return rows.reshape(R.shape[0], 3, *M.shape[1:])
+
+
+def _turned(R: np.ndarray, c: np.ndarray, s: np.ndarray) -> np.ndarray:
+    """``R_k @ Rz(angle_k)`` for rotations R (n, 3, 3), cosines and sines (n, 1)."""
+    out = np.empty_like(R)
+    first, second = R[:, :, 0], R[:, :, 1]
+    np.multiply(c, first, out=out[:, :, 0])
+    out[:, :, 0] += s * second
+    np.multiply(c, second, out=out[:, :, 1])
+    out[:, :, 1] -= s * first
+    out[:, :, 2] = R[:, :, 2]
     return out
 
 
@@ -165,8 +197,14 @@ def _joint_axis(joint: pin.JointModel) -> tuple[np.ndarray, bool]:
     return axis / np.linalg.norm(axis), kind.startswith("Revolute")
 
 
-def _rotations(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
-    """Rotations by ``angle`` (n,) [rad] about the unit ``axis``, (n, 3, 3) (Rodrigues)."""
-    K = np.array([[0.0, -axis[2], axis[1]], [axis[2], 0.0, -axis[0]], [-axis[1], axis[0], 0.0]])
-    s, c = np.sin(angle)[:, None, None], np.cos(angle)[:, None, None]
-    return np.eye(3) + s * K + (1.0 - c) * (K @ K)
+def _axis_basis(axis: np.ndarray) -> np.ndarray | None:
+    """A right-handed orthonormal basis (3, 3) whose third column is the unit ``axis``.
+
+    ``None`` for the z axis (the identity: nothing to change).
+    """
+    if axis[0] == 0.0 and axis[1] == 0.0 and axis[2] == 1.0:
+        return None
+    helper = np.eye(3)[int(np.argmin(np.abs(axis)))]
+    u = np.cross(helper, axis)
+    u /= np.linalg.norm(u)
+    return np.column_stack([u, np.cross(axis, u), axis])

@@ -4,7 +4,13 @@ docs/design.md, "Task space", "Motions a robot executes" and "Scale".
 """
 
 from phasemp.kinematics.clearance import ClearanceReport, CollisionChecker
-from phasemp.kinematics.collision import LinkSpheres, joint_frames, link_spheres
+from phasemp.kinematics.collision import (
+    LinkSpheres,
+    joint_frames,
+    joint_placements,
+    link_spheres,
+    placed,
+)
 from phasemp.kinematics.inverse_kinematics import InverseKinematicsResult, inverse_kinematics
 from phasemp.kinematics.limits import DERIVATIVE_NAMES, RobotLimits
 from phasemp.kinematics.obstacles import Box, Capsule, Obstacle, Sphere, checked_obstacles
@@ -35,6 +41,8 @@ __all__ = [
     "fk_jacobian_function",
     "inverse_kinematics",
     "joint_frames",
+    "joint_placements",
     "link_spheres",
+    "placed",
     "points_function",
 ]

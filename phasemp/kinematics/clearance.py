@@ -25,7 +25,7 @@ import coal
 import numpy as np
 import pinocchio as pin
 
-from phasemp.kinematics.collision import joint_frames
+from phasemp.kinematics.collision import joint_placements, placed
 from phasemp.kinematics.obstacles import Obstacle
 from phasemp.kinematics.robot import RobotModel
 
@@ -126,24 +126,19 @@ class CollisionChecker:
         balls = np.array([_ball(o) for o in objects]).reshape(-1, 4)
         self._joints = np.array([o.parentJoint for o in objects], dtype=int)
         centres = [o.placement.act(np.array(c)) for o, c in zip(objects, balls[:, :3], strict=True)]
+        self._ball_centres = np.array(centres).reshape(-1, 3)  # in the frame of their joint
         self._radii = balls[:, 3]
-        self._rotations = np.array([o.placement.rotation for o in objects]).reshape(-1, 3, 3)
-        self._translations = np.array([o.placement.translation for o in objects]).reshape(-1, 3)
-        # [R | p] rows of every joint, side by side, times this give the world ball centres
-        self._points = np.zeros((4 * model.njoints, len(objects)))
-        for g, (joint, centre) in enumerate(zip(self._joints, centres, strict=True)):
-            self._points[4 * joint : 4 * joint + 4, g] = (*centre, 1.0)
-        kinds = [model.joints[j].shortname() for j in range(model.njoints)]
-        revolute = np.array([0.0 if "JointModelP" in k else 1.0 for k in kinds])
-        # (geometry, joint) for every joint moving a geometry
-        chain = [
-            (g, j) for g, b in enumerate(self._joints) for j in list(model.supports[int(b)])[1:]
+        self._placement = [o.placement for o in objects]
+        # per joint: the geometries it moves, whether it turns, its velocity index
+        self._movers = [
+            (
+                j,
+                np.flatnonzero([j in list(model.supports[int(b)]) for b in self._joints]),
+                "JointModelP" not in model.joints[j].shortname(),
+                model.idx_vs[j],
+            )
+            for j in range(1, model.njoints)
         ]
-        self._chain = np.array(chain, dtype=int).reshape(-1, 2)
-        self._chain_revolute = revolute[self._chain[:, 1]]
-        self._chain_velocity = np.array([model.idx_vs[j] for _, j in chain], dtype=int)
-        self._chain_sum = np.zeros((len(chain), len(objects)))  # sums over each geometry's chain
-        self._chain_sum[np.arange(len(chain)), self._chain[:, 0]] = 1.0
 
     def check(
         self,
@@ -168,23 +163,26 @@ class CollisionChecker:
             near.
         """
         a, b = self.pairs[:, 0], self.pairs[:, 1]
-        frames = joint_frames(self.robot, q)
+        frames = joint_placements(self.robot, q)
         centres = self._centres(frames)
-        gaps = _lengths(centres[:, :, a] - centres[:, :, b])
-        bounds = gaps - self._radii[a] - self._radii[b]  # (n, n_pairs) lower bounds
-        speeds = self._speeds(frames, centres, qd)
+        radii = self._radii[a] + self._radii[b]
+        squares = _squares(centres[a] - centres[b])  # (n_pairs, n) squared centre distances
         dt = float(t[1] - t[0]) if t.size > 1 else 1.0
         margins = np.full(self.pairs.shape[0], float(margin))
         if self_margins is not None:
             margins[: self.n_self] = self_margins
         horizons = np.where(np.arange(margins.size) >= self.n_self, self.horizon, 0.0)
-        near = bounds < margins + horizons  # (n, n_pairs): where a ball bound cannot decide
-        distances, samples = bounds.min(axis=0), bounds.argmin(axis=0)
+        # where a ball bound |c_a - c_b| - r_a - r_b cannot decide (compared squared: >= 0)
+        near = squares < ((margins + horizons + radii) ** 2)[:, None]
+        samples = squares.argmin(axis=1)
+        distances = np.sqrt(squares[np.arange(samples.size), samples]) - radii
+        undecided = np.flatnonzero(near.any(axis=1))
+        speeds = self._speeds(frames, centres, qd, np.union1d(a[undecided], b[undecided]))
         n_exact = 0
-        for i in np.flatnonzero(near.any(axis=0)):
-            speed = _SAFETY * (speeds[:, a[i]] + speeds[:, b[i]])
+        for i in undecided:
+            speed = _SAFETY * (speeds[a[i]] + speeds[b[i]])
             distances[i], samples[i], count = self._advance(
-                int(i), frames, np.flatnonzero(near[:, i]), speed, (float(margins[i]), dt)
+                int(i), frames, np.flatnonzero(near[i]), speed, (float(margins[i]), dt)
             )
             n_exact += count
         return self._report(t, distances, samples, margins, float(margin), n_exact)
@@ -217,18 +215,27 @@ class CollisionChecker:
             margins,
         )
 
-    def _centres(self, frames: np.ndarray) -> np.ndarray:
-        """World ball centres of every geometry, shape (n, 3, n_geoms), in [m].
+    def _centres(self, frames: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
+        """World ball centres of every geometry, shape (n_geoms, 3, n), in [m].
 
         Args:
-            frames: Joint placements, shape (n, njoints, 4, 4) (:func:`joint_frames`).
+            frames: Joint rotations (njoints, 3, 3, n) and positions (njoints, 3, n), in [m]
+                (:func:`joint_placements`).
         """
-        n = frames.shape[0]
-        rows = np.ascontiguousarray(frames[:, :, :3, :].transpose(0, 2, 1, 3)).reshape(3 * n, -1)
-        return (rows @ self._points).reshape(n, 3, -1)
+        R, p = frames
+        out = np.empty((self._joints.size, 3, p.shape[2]))
+        for g, (j, c) in enumerate(zip(self._joints, self._ball_centres, strict=True)):
+            out[g] = R[j, :, 0] * c[0] + R[j, :, 1] * c[1] + R[j, :, 2] * c[2] + p[j]
+        return out
 
-    def _speeds(self, frames: np.ndarray, centres: np.ndarray, qd: np.ndarray) -> np.ndarray:
-        """Bounds (n, n_geoms) [m/s] on the speed of any point of each geometry.
+    def _speeds(
+        self,
+        frames: tuple[np.ndarray, np.ndarray],
+        centres: np.ndarray,
+        qd: np.ndarray,
+        geometries: np.ndarray,
+    ) -> np.ndarray:
+        """Bounds (n_geoms, n) [m/s] on the speed of any point of each geometry asked for.
 
         ``sum_j |qd_j| (|c - o_j| + r)`` over the revolute joints ``j`` moving the geometry
         (``|qd_j|`` over the prismatic ones), ``c`` its ball's centre, ``r`` the ball's radius
@@ -236,21 +243,29 @@ class CollisionChecker:
         ``sum_j |qd_j| |x - o_j|``, and ``|x - o_j| <= |c - o_j| + r``.
 
         Args:
-            frames: Joint placements, shape (n, njoints, 4, 4).
-            centres: World ball centres, shape (n, 3, n_geoms), in [m].
+            frames: Joint rotations and positions (:func:`joint_placements`).
+            centres: World ball centres, shape (n_geoms, 3, n), in [m].
             qd: Joint velocities, shape (n, n_v), in [rad/s].
+            geometries: Indices of the geometries whose bound is needed (the other rows are 0).
         """
-        g, j = self._chain[:, 0], self._chain[:, 1]
-        origins = frames[:, :, :3, 3].transpose(0, 2, 1)  # (n, 3, njoints)
-        arms = _lengths(centres[:, :, g] - origins[:, :, j])
-        lever = (arms + self._radii[g]) * self._chain_revolute + (1.0 - self._chain_revolute)
-        rates = np.abs(qd[:, self._chain_velocity])  # (n, n_chain)
-        return np.asarray((rates * lever) @ self._chain_sum)
+        origins = frames[1]
+        out = np.zeros((self._joints.size, qd.shape[0]))
+        for j, moved, revolute, v in self._movers:
+            moved = np.intersect1d(moved, geometries)
+            if not moved.size:
+                continue
+            rate = np.abs(qd[:, v])
+            if revolute:
+                lever = np.sqrt(_squares(centres[moved] - origins[j])) + self._radii[moved, None]
+                out[moved] += rate * lever
+            else:
+                out[moved] += rate
+        return out
 
     def _advance(
         self,
         pair: int,
-        frames: np.ndarray,
+        frames: tuple[np.ndarray, np.ndarray],
         near: np.ndarray,
         speed: np.ndarray,
         margin_dt: tuple[float, float],
@@ -267,8 +282,8 @@ class CollisionChecker:
         a, b = (int(g) for g in self.pairs[pair])
         objects = self.geometry.geometryObjects
         shape_a, shape_b = objects[a].geometry, objects[b].geometry
-        Ra, pa = self._placements(frames[near], a)
-        Rb, pb = self._placements(frames[near], b)
+        Ra, pa = self._placements(frames, near, a)
+        Rb, pb = self._placements(frames, near, b)
         samples, speeds = near.tolist(), _WindowMax(speed)  # this loop is scalar: Python lists
         best, k_best, count, i = math.inf, -1, 0, 0
         while i < len(samples):
@@ -283,16 +298,22 @@ class CollisionChecker:
             i = bisect.bisect_left(samples, k + _certified(abs(d - margin), speeds, k, dt))
         return best, k_best, count
 
-    def _placements(self, frames: np.ndarray, g: int) -> tuple[np.ndarray, np.ndarray]:
-        """World rotations (m, 3, 3) and positions (m, 3) [m] of geometry ``g`` at the frames."""
-        F = frames[:, self._joints[g]]
-        R = F[:, :3, :3] @ self._rotations[g]
-        return R, F[:, :3, :3] @ self._translations[g] + F[:, :3, 3]
+    def _placements(
+        self, frames: tuple[np.ndarray, np.ndarray], samples: np.ndarray, g: int
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """World rotations (m, 3, 3) and positions (m, 3) [m] of geometry ``g`` at the samples.
+
+        Views with the samples first (coal copies each one it is given).
+        """
+        j = self._joints[g]
+        R, p = placed(frames[0][j][:, :, samples], frames[1][j][:, samples], self._placement[g])
+        return R.transpose(2, 0, 1), p.T
 
 
-def _lengths(vectors: np.ndarray) -> np.ndarray:
-    """Euclidean norms over axis 1 of (n, 3, m) vectors: shape (n, m)."""
-    return np.asarray(np.sqrt(np.einsum("nic,nic->nc", vectors, vectors)))
+def _squares(vectors: np.ndarray) -> np.ndarray:
+    """Squared Euclidean norms of (m, 3, n) vectors (coordinates on axis 1): shape (m, n)."""
+    x, y, z = vectors[:, 0], vectors[:, 1], vectors[:, 2]
+    return np.asarray(x * x + y * y + z * z)
 
 
 def _certified(reach: float, speed: _WindowMax, k: int, dt: float) -> int:

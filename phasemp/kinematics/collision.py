@@ -129,62 +129,91 @@ def _fit(cloud: np.ndarray, per_body: int) -> list[tuple[np.ndarray, float]]:
 def joint_frames(robot: RobotModel, q: np.ndarray) -> np.ndarray:
     """Placements of every joint of ``robot.model`` in the world for a batch of configurations.
 
-    Vectorised over the batch: each joint's rotation is its parent's times a constant, turned
-    about the joint's axis column by column (Pinocchio's forwardKinematics one configuration at
-    a time in a Python loop, reading the placements back, was measured at about 6 us per
-    configuration on the Panda; this at under 0.5 us).
+    Args:
+        robot: The robot (1-DoF revolute or prismatic joints).
+        q: Configurations, shape (n, n_q), in [rad] (or [m]).
+
+    Returns:
+        ``T_world_joint``, shape (n, model.njoints, 4, 4); joint 0 is the world (from
+        :func:`joint_placements`).
+    """
+    rotations, positions = joint_placements(robot, q)
+    out = np.zeros((q.shape[0], robot.model.njoints, 4, 4))
+    out[:, :, :3, :3] = rotations.transpose(3, 0, 1, 2)
+    out[:, :, :3, 3] = positions.transpose(2, 0, 1)
+    out[:, :, 3, 3] = 1.0
+    return out
+
+
+def joint_placements(robot: RobotModel, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Rotations and positions of every joint in the world, the configurations on the last axis.
+
+    Vectorised over the batch, each joint's rotation its parent's times a constant, turned
+    about the joint's axis column by column; the batch last, so that every step works on whole
+    rows of samples (Pinocchio's forwardKinematics one configuration at a time in a Python
+    loop, reading the placements back, was measured at about 6 us per configuration on the
+    Panda; this at about 0.3 us for 8000 configurations).
 
     Args:
         robot: The robot (1-DoF revolute or prismatic joints).
         q: Configurations, shape (n, n_q), in [rad] (or [m]).
 
     Returns:
-        ``T_world_joint``, shape (n, model.njoints, 4, 4); joint 0 is the world.
+        ``R_world_joint``, shape (model.njoints, 3, 3, n), and ``p_world_joint``, shape
+        (model.njoints, 3, n) in [m]; joint 0 is the world.
     """
     model = robot.model
     n = q.shape[0]
-    out = np.zeros((n, model.njoints, 4, 4))
-    out[:, :, 3, 3] = 1.0
-    out[:, 0, :3, :3] = np.eye(3)
-    rotations, positions = [np.broadcast_to(np.eye(3), (n, 3, 3))], [np.zeros((n, 3))]
+    rotations = np.empty((model.njoints, 3, 3, n))
+    positions = np.empty((model.njoints, 3, n))
+    rotations[0], positions[0] = np.eye(3)[:, :, None], 0.0
     for j in range(1, model.njoints):
         placement, parent = model.jointPlacements[j], model.parents[j]
         axis, revolute = _joint_axis(model.joints[j])
         x = q[:, model.idx_qs[j]]
         R_parent = rotations[parent]
-        p = _times(R_parent, placement.translation) + positions[parent]
+        positions[j] = _times(R_parent, placement.translation) + positions[parent]
         if revolute:
             basis = _axis_basis(axis)  # columns u, v, axis: the joint turns about the third one
-            R = _times(
-                R_parent, placement.rotation if basis is None else placement.rotation @ basis
-            )
-            R = _turned(R, np.cos(x)[:, None], np.sin(x)[:, None])
-            if basis is not None:
-                R = _times(R, basis.T)
+            fixed = placement.rotation if basis is None else placement.rotation @ basis
+            R = _turned(_times(R_parent, fixed), np.cos(x), np.sin(x))
+            rotations[j] = R if basis is None else _times(R, basis.T)
         else:
-            R = _times(R_parent, placement.rotation)
-            p = p + _times(R, axis) * x[:, None]
-        rotations.append(R)
-        positions.append(p)
-        out[:, j, :3, :3], out[:, j, :3, 3] = R, p
-    return out
+            rotations[j] = _times(R_parent, placement.rotation)
+            positions[j] += _times(rotations[j], axis) * x
+    return rotations, positions
+
+
+def placed(
+    rotations: np.ndarray, positions: np.ndarray, placement: pin.SE3
+) -> tuple[np.ndarray, np.ndarray]:
+    """World placements of something fixed on a joint, from the joint's batched placements.
+
+    Args:
+        rotations: The joint's rotations, shape (3, 3, n) (:func:`joint_placements`).
+        positions: The joint's positions, shape (3, n), in [m].
+        placement: Its placement in the joint's frame.
+
+    Returns:
+        Rotations (3, 3, n) and positions (3, n) [m] in the world.
+    """
+    p = _times(rotations, placement.translation) + positions
+    return _times(rotations, placement.rotation), p
 
 
 def _times(R: np.ndarray, M: np.ndarray) -> np.ndarray:
-    """``R_k @ M`` for a batch R (n, 3, 3) and a constant M (3, 3) or (3,), as one product."""
-    rows = np.ascontiguousarray(R).reshape(-1, 3) @ M
-    return rows.reshape(R.shape[0], 3, *M.shape[1:])
+    """``R_k @ M`` for rotations R (3, 3, n) and a constant M (3, 3) or (3,): (3, 3, n), (3, n)."""
+    columns = [R[:, 0] * m[0] + R[:, 1] * m[1] + R[:, 2] * m[2] for m in np.atleast_2d(M.T)]
+    return np.stack(columns, axis=1) if M.ndim == 2 else columns[0]
 
 
 def _turned(R: np.ndarray, c: np.ndarray, s: np.ndarray) -> np.ndarray:
-    """``R_k @ Rz(angle_k)`` for rotations R (n, 3, 3), cosines and sines (n, 1)."""
+    """``R_k @ Rz(angle_k)`` for rotations R (3, 3, n), cosines and sines (n,)."""
     out = np.empty_like(R)
-    first, second = R[:, :, 0], R[:, :, 1]
-    np.multiply(c, first, out=out[:, :, 0])
-    out[:, :, 0] += s * second
-    np.multiply(c, second, out=out[:, :, 1])
-    out[:, :, 1] -= s * first
-    out[:, :, 2] = R[:, :, 2]
+    first, second = R[:, 0], R[:, 1]
+    out[:, 0] = c * first + s * second
+    out[:, 1] = c * second - s * first
+    out[:, 2] = R[:, 2]
     return out
 
 

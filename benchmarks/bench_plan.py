@@ -77,7 +77,13 @@ def main() -> None:
         f"exact derivatives; {check.clearance.n_exact} exact coal distances over "
         f"{len(check.clearance.pair_distances)} pairs)"
     )
-    clearance_free = free.replaced(obstacles=(sphere,)).check(RATE).clearance
+    free_checked = free.replaced(obstacles=(sphere,))
+    free_check_seconds = median_seconds(lambda: free_checked.check(RATE), REPEATS)
+    print(
+        f"  the same verification of the motion planned without the sphere, against it: "
+        f"{free_checked.times(RATE).size} samples, median {1e3 * free_check_seconds:.1f} ms"
+    )
+    clearance_free = free_checked.check(RATE).clearance
     print(
         f"  clearance from the sphere: {1e3 * check.clearance.obstacle_distances[0]:.1f} mm "
         f"(margin {1e3 * motion.margin:.0f} mm) with it, "

@@ -3,6 +3,7 @@
 docs/design.md, "Task space", "Motions a robot executes" and "Scale".
 """
 
+from phasemp.kinematics.advancement import WindowMax, certified_samples
 from phasemp.kinematics.clearance import ClearanceReport, CollisionChecker
 from phasemp.kinematics.collision import (
     LinkSpheres,
@@ -35,6 +36,8 @@ __all__ = [
     "RobotRecipe",
     "Sphere",
     "TaskSpaceReport",
+    "WindowMax",
+    "certified_samples",
     "checked_obstacles",
     "condition_on_cartesian",
     "fk_function",

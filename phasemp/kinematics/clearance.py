@@ -25,6 +25,7 @@ import coal
 import numpy as np
 import pinocchio as pin
 
+from phasemp.kinematics.advancement import WindowMax, certified_samples
 from phasemp.kinematics.collision import joint_placements, placed
 from phasemp.kinematics.obstacles import Obstacle
 from phasemp.kinematics.robot import RobotModel
@@ -32,7 +33,6 @@ from phasemp.kinematics.robot import RobotModel
 __all__ = ["ClearanceReport", "CollisionChecker"]
 
 _SAFETY = 1.1  # the approach-speed bound is inflated by this factor
-_BLOCK = 64  # samples per block of the window maxima
 
 
 @dataclass(frozen=True)
@@ -284,7 +284,7 @@ class CollisionChecker:
         shape_a, shape_b = objects[a].geometry, objects[b].geometry
         Ra, pa = self._placements(frames, near, a)
         Rb, pb = self._placements(frames, near, b)
-        samples, speeds = near.tolist(), _WindowMax(speed)  # this loop is scalar: Python lists
+        samples, speeds = near.tolist(), WindowMax(speed)  # this loop is scalar: Python lists
         best, k_best, count, i = math.inf, -1, 0, 0
         while i < len(samples):
             k = samples[i]
@@ -295,7 +295,7 @@ class CollisionChecker:
             count += 1
             if d < best:
                 best, k_best = d, k
-            i = bisect.bisect_left(samples, k + _certified(abs(d - margin), speeds, k, dt))
+            i = bisect.bisect_left(samples, k + certified_samples(abs(d - margin), speeds, k, dt))
         return best, k_best, count
 
     def _placements(
@@ -314,48 +314,6 @@ def _squares(vectors: np.ndarray) -> np.ndarray:
     """Squared Euclidean norms of (m, 3, n) vectors (coordinates on axis 1): shape (m, n)."""
     x, y, z = vectors[:, 0], vectors[:, 1], vectors[:, 2]
     return np.asarray(x * x + y * y + z * z)
-
-
-def _certified(reach: float, speed: _WindowMax, k: int, dt: float) -> int:
-    """Samples after ``k`` that cannot close a gap of ``reach`` [m] at the bounded speed."""
-    n = speed.n
-    if not math.isfinite(reach):
-        return n
-    if reach <= 0.0:
-        return 1
-    first = speed.values[k]
-    if first <= 0.0 and speed(k, n) <= 0.0:
-        return n
-    guess = int(reach / (max(first, 1e-12) * dt))
-    window = speed(k, min(n, k + guess + 2))
-    return max(1, int(reach / (max(window, 1e-12) * dt)))
-
-
-class _WindowMax:
-    """The largest of a pair's approach-speed bounds over any window of samples.
-
-    The maxima of blocks of :data:`_BLOCK` samples answer the inner part of a window, the
-    samples themselves its ends: a few microseconds per window whatever its length.
-    """
-
-    def __init__(self, speed: np.ndarray) -> None:
-        self.n = speed.size
-        self.values = speed.tolist()
-        padded = np.full(-(-self.n // _BLOCK) * _BLOCK, -np.inf)
-        padded[: self.n] = speed
-        self.blocks = padded.reshape(-1, _BLOCK).max(axis=1).tolist()
-
-    def __call__(self, start: int, stop: int) -> float:
-        """The largest value of the samples ``start`` to ``stop - 1`` (a non-empty window)."""
-        first, last = -(-start // _BLOCK), stop // _BLOCK  # whole blocks first to last - 1
-        if first >= last:
-            return max(self.values[start:stop])
-        out = max(self.blocks[first:last])
-        if start < first * _BLOCK:
-            out = max(out, *self.values[start : first * _BLOCK])
-        if last * _BLOCK < stop:
-            out = max(out, *self.values[last * _BLOCK : stop])
-        return out
 
 
 def _hull(points: np.ndarray) -> coal.ConvexBase:

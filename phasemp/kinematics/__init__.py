@@ -3,8 +3,15 @@
 docs/design.md, "Task space", "Motions a robot executes" and "Scale".
 """
 
+from phasemp.kinematics.advancement import WindowMax, certified_samples
 from phasemp.kinematics.clearance import ClearanceReport, CollisionChecker
-from phasemp.kinematics.collision import LinkSpheres, joint_frames, link_spheres
+from phasemp.kinematics.collision import (
+    LinkSpheres,
+    joint_frames,
+    joint_placements,
+    link_spheres,
+    placed,
+)
 from phasemp.kinematics.inverse_kinematics import InverseKinematicsResult, inverse_kinematics
 from phasemp.kinematics.limits import DERIVATIVE_NAMES, RobotLimits
 from phasemp.kinematics.obstacles import Box, Capsule, Obstacle, Sphere, checked_obstacles
@@ -29,12 +36,16 @@ __all__ = [
     "RobotRecipe",
     "Sphere",
     "TaskSpaceReport",
+    "WindowMax",
+    "certified_samples",
     "checked_obstacles",
     "condition_on_cartesian",
     "fk_function",
     "fk_jacobian_function",
     "inverse_kinematics",
     "joint_frames",
+    "joint_placements",
     "link_spheres",
+    "placed",
     "points_function",
 ]

@@ -61,9 +61,13 @@ class GaussianBasis:
         Returns:
             Phi, shape (n_basis,) for one phase, (n, n_basis) for several.
         """
-        e = (self.centers - np.asarray(phase, dtype=float)[..., None]) ** 2 * self._scale
-        b = np.exp(e - np.maximum.reduce(e, axis=-1, keepdims=True))
-        return np.asarray(b / np.add.reduce(b, axis=-1, keepdims=True))
+        e = self.centers - np.asarray(phase, dtype=float)[..., None]
+        e *= e  # in place: conditioning on one via-point spends a fifth of its time here
+        e *= self._scale
+        e -= np.maximum.reduce(e, axis=-1, keepdims=True)
+        np.exp(e, out=e)
+        e /= np.add.reduce(e, axis=-1, keepdims=True)
+        return e
 
     def design_matrix(self, features: np.ndarray, n_dims: int) -> np.ndarray:
         """``Psi = kron(I_n_dims, Phi)`` at each phase: weights are dimension-major.

@@ -55,7 +55,7 @@ def condition_gaussian(
         )
     Z = L_inv @ HS
     post = cov - Z.T @ Z
-    diag = np.einsum("ii->i", post)
+    diag = post.reshape(-1)[:: len(post) + 1]  # a view of the diagonal (post is contiguous)
     np.maximum(diag, 0.0, out=diag)
     return mean + Z.T @ (L_inv @ (target - H @ mean)), post
 

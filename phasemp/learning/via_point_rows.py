@@ -49,7 +49,8 @@ def via_point_observation(
             pd = phase_velocity(vp.phase) if vp.phase_velocity is None else vp.phase_velocity
             feats = basis.features(vp.phase, derivative=1)[0] * pd
         H = np.zeros((len(dims), n_dims * nb))
-        H[np.arange(len(dims))[:, None], np.asarray(dims)[:, None] * nb + np.arange(nb)] = feats
+        for row, d in enumerate(dims):  # slices: cheaper than fancy indexing for a few rows
+            H[row, d * nb : (d + 1) * nb] = feats
         blocks.append((H, vp.value, np.asarray(vp.cov)))
     if len(blocks) == 1:
         return blocks[0]

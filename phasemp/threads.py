@@ -19,6 +19,14 @@ ignores a thread count set from any other thread, so a limit set there would not
 restore from there would be lost; calls from worker threads (an executor's) run with the count
 the process has, which is one while the main thread is inside a limited call.
 
+threadpoolctl knows OpenBLAS by its usual file names; CasADi ships its own copy
+(``libcasadi-tp-openblas``, under IPOPT's MUMPS), which it would not see, so that a process
+started without ``OPENBLAS_NUM_THREADS`` solved its nonlinear programs on as many BLAS threads
+as cores: one of 64 hook motions planned on such worker processes differed in its last bits
+from the serial plan. That copy is registered here, and :func:`notice_new_libraries` (called
+after a solver is built, which is when CasADi loads it) brings the limit to libraries loaded
+since the controller was made, also inside a limit that is already held.
+
 ``PHASEMP_BLAS_THREADS`` in the environment sets :data:`BLAS_THREADS` (``0``: leave the
 libraries as they are). docs/design.md, "Architecture".
 """
@@ -35,7 +43,13 @@ from typing import Any, ParamSpec, TypeVar
 
 from phasemp.errors import PhasempWarning
 
-__all__ = ["BLAS_THREADS", "blas_thread_limit", "blas_threads", "one_blas_thread"]
+__all__ = [
+    "BLAS_THREADS",
+    "blas_thread_limit",
+    "blas_threads",
+    "notice_new_libraries",
+    "one_blas_thread",
+]
 
 P = ParamSpec("P")
 R = TypeVar("R")
@@ -61,7 +75,28 @@ BLAS_THREADS = _threads_from_environment()
 """Threads the BLAS libraries may use inside phasemp's entry points (0: no limit)."""
 
 _lock = threading.Lock()
-_state: dict[str, Any] = {"depth": 0, "controller": None, "limit": None}
+_state: dict[str, Any] = {"depth": 0, "controller": None, "limits": []}
+_BUNDLED_OPENBLAS = ("libcasadi-tp-openblas",)  # file name prefixes threadpoolctl lacks
+
+
+@functools.cache
+def _registered() -> bool:
+    """Register the OpenBLAS copies that threadpoolctl does not know by name (once)."""
+    from threadpoolctl import OpenBLASController, register
+
+    class _BundledOpenBLASController(OpenBLASController):
+        filename_prefixes = _BUNDLED_OPENBLAS
+
+    register(_BundledOpenBLASController)
+    return True
+
+
+def _controller() -> Any:
+    """The controller of the BLAS libraries loaded now, bundled OpenBLAS copies included."""
+    _registered()
+    from threadpoolctl import ThreadpoolController
+
+    return ThreadpoolController()
 
 
 @contextmanager
@@ -73,10 +108,9 @@ def blas_thread_limit() -> Iterator[None]:
     with _lock:
         if _state["depth"] == 0:
             if _state["controller"] is None:
-                from threadpoolctl import ThreadpoolController
-
-                _state["controller"] = ThreadpoolController()
-            _state["limit"] = _state["controller"].limit(limits=BLAS_THREADS, user_api="blas")
+                _state["controller"] = _controller()
+            limit = _state["controller"].limit(limits=BLAS_THREADS, user_api="blas")
+            _state["limits"] = [limit]
         _state["depth"] += 1
     try:
         yield
@@ -84,8 +118,27 @@ def blas_thread_limit() -> Iterator[None]:
         with _lock:
             _state["depth"] -= 1
             if _state["depth"] == 0:
-                _state["limit"].restore_original_limits()
-                _state["limit"] = None
+                for limit in reversed(_state["limits"]):  # the last one saw the others' 1s
+                    limit.restore_original_limits()
+                _state["limits"] = []
+
+
+def notice_new_libraries() -> None:
+    """Bring BLAS libraries loaded since the last look under phasemp's limit.
+
+    Called after CasADi builds a solver (its IPOPT plugin loads CasADi's own OpenBLAS). The
+    next limit sees them; inside a limit held now they are limited at once (and restored with
+    it). Costs a scan of the loaded libraries, about a millisecond.
+    """
+    if BLAS_THREADS <= 0:
+        return
+    with _lock:
+        if _state["controller"] is None:
+            return
+        _state["controller"] = _controller()
+        if _state["depth"] > 0 and threading.current_thread() is threading.main_thread():
+            limit = _state["controller"].limit(limits=BLAS_THREADS, user_api="blas")
+            _state["limits"].append(limit)
 
 
 def one_blas_thread(function: Callable[P, R]) -> Callable[P, R]:
@@ -105,6 +158,7 @@ def blas_threads() -> int:
     What a worker of a batch call computes with (measured in tests and in
     ``benchmarks/bench_scale.py``); 1 when no BLAS library is loaded.
     """
+    _registered()
     from threadpoolctl import threadpool_info
 
     counts = [int(i["num_threads"]) for i in threadpool_info() if i.get("user_api") == "blas"]

@@ -89,3 +89,28 @@ def test_the_environment_sets_the_count_and_a_bad_value_warns(value: str, expect
     out = subprocess.run([sys.executable, "-c", probe], env=env, capture_output=True, text=True,
                          check=True).stdout  # fmt: skip
     assert out.strip() == expected
+
+
+def test_casadis_own_openblas_is_limited_once_a_solver_has_loaded_it() -> None:
+    """CasADi ships an OpenBLAS threadpoolctl does not know by name; it loads with IPOPT."""
+    probe = (
+        "import ctypes, glob, os, casadi\n"
+        "from phasemp.generation.solver_cache import borrowed\n"
+        "from phasemp.threads import blas_thread_limit\n"
+        "def threads():\n"
+        "    [path] = glob.glob(os.path.join(os.path.dirname(casadi.__file__),\n"
+        "                                    'libcasadi-tp-openblas.so.0'))\n"
+        "    return ctypes.CDLL(path).openblas_get_num_threads()\n"
+        "x = casadi.SX.sym('x')\n"
+        "build = lambda: casadi.nlpsol('s', 'ipopt', {'x': x, 'f': (x - 1) ** 2},\n"
+        "                              {'print_time': False, 'ipopt.print_level': 0})\n"
+        "with blas_thread_limit():\n"
+        "    with borrowed(('probe',), build) as solver:\n"
+        "        solver(x0=0.0)\n"
+        "        inside = threads()\n"
+        "print(inside, threads())"
+    )
+    env = {"OPENBLAS_NUM_THREADS": "2", "PATH": ""}
+    out = subprocess.run([sys.executable, "-c", probe], env=env, capture_output=True, text=True,
+                         check=True).stdout  # fmt: skip
+    assert out.split()[-2:] == ["1", "2"]

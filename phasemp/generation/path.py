@@ -25,11 +25,13 @@ from phasemp.generation.solver_stats import SolverStats
 from phasemp.kinematics.collision import joint_frames, link_spheres
 from phasemp.kinematics.obstacles import Box, Capsule, Obstacle, Sphere
 from phasemp.learning.covariance import covariance_factor
+from phasemp.threads import one_blas_thread
 from phasemp.via_points import CartesianViaPoint, JointViaPoint
 
 __all__ = ["refine_path"]
 
 
+@one_blas_thread
 def refine_path(
     motion: Motion,
     *,

@@ -30,6 +30,7 @@ from phasemp.kinematics.robot import RobotModel
 from phasemp.kinematics.task_space import condition_on_cartesian
 from phasemp.learning.phase import BetaPhase
 from phasemp.learning.promp import ProMP
+from phasemp.threads import one_blas_thread
 from phasemp.via_points import CartesianViaPoint, JointViaPoint, ViaPoint
 
 __all__ = ["condition_goals", "new_motion", "plan", "verify"]
@@ -135,6 +136,7 @@ def condition_goals(motion: Motion) -> Motion:
     return motion.replaced(weights=out.mean_w_, conditioned=out)
 
 
+@one_blas_thread
 def verify(motion: Motion, *, rate: float = 1000.0, max_rounds: int = 4) -> Motion:
     """The motion checked at ``rate`` and refined until its limits and clearances hold.
 
@@ -184,6 +186,7 @@ def verify(motion: Motion, *, rate: float = 1000.0, max_rounds: int = 4) -> Moti
     raise SolverError(_failure(check, motion, max_rounds), status="collision")
 
 
+@one_blas_thread
 def plan(
     promp: ProMP,
     robot: RobotModel,

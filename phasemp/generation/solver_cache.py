@@ -23,6 +23,8 @@ from collections.abc import Callable, Hashable, Iterator
 from contextlib import contextmanager
 from typing import Any, TypeVar
 
+from phasemp.threads import notice_new_libraries
+
 __all__ = ["borrowed", "cached", "clear_solvers"]
 
 _T = TypeVar("_T")
@@ -70,6 +72,7 @@ def borrowed(key: Hashable, build: Callable[[], _T]) -> Iterator[_T]:
     if instance is None:
         with _BUILD:
             instance = build()
+        notice_new_libraries()  # CasADi loads its own OpenBLAS with its first IPOPT solver
     try:
         yield instance
     finally:

@@ -24,12 +24,14 @@ from phasemp.generation.solver_stats import SolverStats
 from phasemp.generation.timing_nlp import TimingStructure, timing_solver
 from phasemp.generation.timing_nlp_data import fastest_duration, problem_data
 from phasemp.learning.phase import BetaPhase
+from phasemp.threads import one_blas_thread
 
 __all__ = ["refine_timing"]
 
 _ROUNDS = 8  # tightenings of the limits before giving up
 
 
+@one_blas_thread
 def refine_timing(
     motion: Motion,
     *,

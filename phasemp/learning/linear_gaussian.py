@@ -54,8 +54,8 @@ def condition_gaussian(
             "thing twice with zero covariance"
         )
     Z = L_inv @ HS
-    post = cov - Z.T @ Z
-    diag = post.reshape(-1)[:: len(post) + 1]  # a view of the diagonal (post is contiguous)
+    post = np.ascontiguousarray(cov - Z.T @ Z)  # C order, so that reshape gives a view
+    diag = post.reshape(-1)[:: len(post) + 1]  # the diagonal, as a writable view
     np.maximum(diag, 0.0, out=diag)
     return mean + Z.T @ (L_inv @ (target - H @ mean)), post
 

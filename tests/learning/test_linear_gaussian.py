@@ -54,12 +54,17 @@ def test_a_diagonal_factor_in_rotated_coordinates_gives_the_same_density(problem
     )
 
 
-def test_conditioning_on_an_exact_observation_leaves_no_negative_variance():
+@pytest.mark.parametrize("order", ["C", "F"])  # the diagonal is clipped in place either way
+def test_conditioning_on_an_exact_observation_leaves_no_negative_variance(order):
     rng = np.random.default_rng(2)
     A = rng.normal(size=(12, 12))
-    cov = A @ A.T
+    cov = np.asarray(A @ A.T, order=order)
     H = rng.normal(size=(5, 12))
     mean, post = condition_gaussian(np.zeros(12), cov, H, np.ones(5), np.zeros((5, 5)))
     assert np.all(np.diag(post) >= 0.0)
     np.testing.assert_allclose(H @ mean, np.ones(5), atol=1e-9)
     np.testing.assert_array_equal(post, post.T)
+    # Weights observed exactly: rounding leaves their variances at +-1e-15 (seed 2: -1.8e-15)
+    # before the clip.
+    _, post = condition_gaussian(np.zeros(12), cov, np.eye(12)[:5], np.ones(5), np.zeros((5, 5)))
+    assert np.all(np.diag(post) >= 0.0) and np.abs(np.diag(post)[:5]).max() < 1e-12

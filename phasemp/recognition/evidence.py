@@ -135,7 +135,8 @@ class Evidence:
 
         The weights' sum and their first two moments over the grid come from one matrix
         product with the rows 1, phase, phase^2, and the arrays are updated in place: on 30
-        classes this halved the cost of broadcasting products and reductions.
+        classes, blocks of 32 samples, 0.73 of the time of broadcast products and reductions
+        (the same results to 1e-15, measured in one run).
         """
         joint = self.observation.log_density_grid(y, any_missing)  # (J, n, K)
         log_w, log_norm = self._quadrature.log_weights(mean, std)

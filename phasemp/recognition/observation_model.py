@@ -19,8 +19,9 @@ below ``eps U``, none above the largest Gaussian peak, so one sample moves the l
 classes by at most :attr:`ObservationModel.max_sample_log_odds` nats, and a glitch that no class
 explains leaves every posterior where it was.
 
-Every operation is elementwise per sample, so a batch of samples and the same samples one at a
-time give the same numbers (the streaming recogniser relies on this).
+Every operation is per sample, so a batch of samples and the same samples one at a time give
+the same numbers (the streaming recogniser relies on this): on the grid to the bit, at a phase
+of its own (a matrix product with the features) to rounding.
 """
 
 from __future__ import annotations
@@ -53,9 +54,11 @@ def logsumexp(x: np.ndarray, axis: int = 0) -> np.ndarray:
 class _BasisGroup:
     """Classes that share a basis, laid out for :meth:`ObservationModel._moments_at`.
 
-    ``classes`` (k_g,) their indices; ``mean_w`` (d, 1, k_g, nb); ``blocks`` the cov_w blocks of
-    the lower-triangle pairs of dimensions, (n_pairs, 1, k_g, nb, nb); ``cov_y`` those entries
-    of cov_y, (n_pairs, 1, k_g).
+    ``classes`` (k_g,) their indices; ``mean_w`` (nb, d * k_g), the means' weights as columns,
+    dimension-major; ``blocks`` (nb, n_pairs * k_g * nb), the cov_w blocks of the lower-triangle
+    pairs of dimensions as columns, so that one matrix product with the features gives
+    ``cov_w_block Phi`` of every pair and class; ``cov_y`` those entries of cov_y,
+    (n_pairs, 1, k_g).
     """
 
     basis: GaussianBasis
@@ -235,9 +238,8 @@ class ObservationModel:
         """Means (n_dims, n, K) and covariance pairs (n_pairs, n, K) of a sample at each phase.
 
         The pairs are the lower triangle ``(i, j)``, ``i >= j``, in row order. Classes with the
-        same basis share one feature evaluation. Written with elementwise products and sums
-        over the last axis (no BLAS), so each row is computed the same way however many rows
-        there are.
+        same basis share one feature evaluation and two matrix products (whose rows agree with
+        the same rows computed alone to rounding, not to the bit).
         """
         if len(self._groups) == 1:
             return self._group_moments(self._groups[0], phase)
@@ -249,11 +251,21 @@ class ObservationModel:
 
     @staticmethod
     def _group_moments(g: _BasisGroup, phase: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """:meth:`_moments_at` of the classes of one group, (d, n, k_g) and (n_pairs, n, k_g)."""
-        f = g.basis.features_at(phase)[None, :, None, :]  # Phi (Eq. 2), (1, n, 1, nb)
-        mean = np.add.reduce(g.mean_w * f, axis=-1)
-        half = np.add.reduce(g.blocks * f[..., None, :], axis=-1)  # (n_pairs, n, k_g, nb)
-        return mean, np.add.reduce(half * f, axis=-1) + g.cov_y
+        """:meth:`_moments_at` of the classes of one group, (d, n, k_g) and (n_pairs, n, k_g).
+
+        Two matrix products with the features: ``Phi mean_w`` and ``cov_w_block Phi`` of every
+        pair and class; then ``Phi^T (cov_w_block Phi)`` elementwise. On 30 classes of 2-D
+        with 15 basis functions a 401-sample batch took 3.1 ms against 44 ms for elementwise
+        products over (pair, sample, class, basis, basis), one sample 19 us against 58 us
+        (medians, one run each); the two agree to 1e-16 absolute.
+        """
+        f = g.basis.features_at(phase)  # Phi (Eq. 2), (n, nb)
+        n, nb, k = len(f), g.mean_w.shape[0], len(g.classes)
+        mean = (f @ g.mean_w).reshape(n, -1, k)  # (n, d, k_g)
+        half = (f @ g.blocks).reshape(n, -1, k, nb)  # (n, n_pairs, k_g, nb)
+        cov = np.add.reduce(half * f[:, None, None, :], axis=-1)  # (n, n_pairs, k_g)
+        cov = np.transpose(cov, (1, 0, 2)) + g.cov_y
+        return np.transpose(mean, (1, 0, 2)), cov
 
     def _basis_groups(self) -> list[_BasisGroup]:
         """Classes grouped by basis, with their weight distributions stacked."""
@@ -272,8 +284,8 @@ class ObservationModel:
                 _BasisGroup(
                     basis=ms[0].basis,
                     classes=np.array(idx),
-                    mean_w=np.ascontiguousarray(mean_w[:, None]),
-                    blocks=np.ascontiguousarray(blocks[:, None]),
+                    mean_w=np.ascontiguousarray(mean_w.reshape(-1, nb).T),
+                    blocks=np.ascontiguousarray(blocks.reshape(-1, nb).T),
                     cov_y=np.ascontiguousarray(cov_y[:, None]),
                 )
             )

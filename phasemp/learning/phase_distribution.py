@@ -102,7 +102,7 @@ class PhaseDistribution:
             Weights, shape (n_steps, n_phase); rows sum to 1.
         """
         log_w, log_norm = PhaseQuadrature(phase_grid).log_weights(self.mean(t), self.std(t))
-        return np.asarray(np.exp(log_w - log_norm).T)
+        return np.asarray(np.exp(log_w - log_norm[:, None]))
 
     def to_arrays(self) -> dict[str, np.ndarray]:
         """The arrays that define the distribution, for saving."""
@@ -131,30 +131,29 @@ class PhaseQuadrature:
         cell = np.gradient(grid)  # trapezoid weights up to the end halves
         cell[0], cell[-1] = 0.5 * (grid[1] - grid[0]), 0.5 * (grid[-1] - grid[-2])
         self.phase_grid = grid
-        self._grid = grid[:, None, None]
-        self._log_cell = np.log(cell)[:, None, None]
+        self._log_cell = np.log(cell)
 
     def log_weights(self, mean: np.ndarray, std: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Unnormalised log-weights of ``N(mean, std^2)`` on the grid, and their log-sum.
 
         Args:
-            mean: Means, shape (n_steps,) or (n_steps, n_classes), in units of phase.
+            mean: Means, any shape (e.g. (n_steps,) or (n_steps, n_classes)), in units of
+                phase.
             std: Standard deviations (> 0), the shape of ``mean``.
 
         Returns:
-            The log-weights, shape (n_phase, *mean.shape), and their log-sum over the grid,
-            shape ``mean.shape``.
+            The log-weights, shape (*mean.shape, n_phase) (grid last, so that every reduction
+            runs along contiguous memory), and their log-sum over the grid, shape
+            ``mean.shape``.
         """
-        m = np.asarray(mean, dtype=float)
-        batch = m.shape
-        m2 = m.reshape(batch[0], -1)
-        isd = np.sqrt(0.5) / np.asarray(std, dtype=float).reshape(m2.shape)
-        lp = self._grid - m2  # in place from here on: fewer fresh arrays, fewer page faults
+        m = np.asarray(mean, dtype=float)[..., None]
+        isd = np.sqrt(0.5) / np.asarray(std, dtype=float)[..., None]
+        lp = self.phase_grid - m  # in place from here on: fewer fresh arrays, fewer page faults
         lp *= isd
         np.square(lp, out=lp)
         np.subtract(self._log_cell, lp, out=lp)
-        top = np.maximum.reduce(lp, axis=0)
+        top = np.maximum.reduce(lp, axis=-1, keepdims=True)
         terms = np.subtract(lp, top)
         np.maximum(terms, _EXP_FLOOR, out=terms)
-        log_norm = np.log(np.add.reduce(np.exp(terms, out=terms), axis=0)) + top
-        return lp.reshape(len(self.phase_grid), *batch), log_norm.reshape(batch)
+        log_norm = np.log(np.add.reduce(np.exp(terms, out=terms), axis=-1)) + top[..., 0]
+        return lp, log_norm

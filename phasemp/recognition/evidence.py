@@ -27,7 +27,7 @@ from phasemp.recognition.phase_prior import PhasePrior
 __all__ = ["Evidence", "Terms"]
 
 _MIN_WINDOW = 4  # fewest grid points a window holds
-_BLOCK = 32  # samples evaluated at once (arrays of a few hundred kB: they stay in cache)
+_BLOCK = 8  # samples evaluated at once: arrays of about 200 kB on 30 classes stay in cache
 
 
 class Terms(NamedTuple):
@@ -131,30 +131,28 @@ class Evidence:
     def _on_grid(
         self, y: np.ndarray, mean: np.ndarray, std: np.ndarray, any_missing: bool, grid: bool
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
-        """The integral on the whole grid (layout grid first, as PhaseQuadrature's).
+        """The integral on the whole grid, laid out (sample, class, grid point).
 
-        The weights' sum and their first two moments over the grid come from one matrix
-        product with the rows 1, phase, phase^2, and the arrays are updated in place: on 30
-        classes, blocks of 32 samples, 0.73 of the time of broadcast products and reductions
-        (the same results to 1e-15, measured in one run).
+        The arrays are updated in place, and the weights' sum and their first two moments over
+        the grid come from one matrix product with the columns 1, phase, phase^2.
         """
-        joint = self.observation.log_density_grid(y, any_missing)  # (J, n, K)
+        joint = self.observation.log_density_grid(y, any_missing)  # (n, K, J)
         log_w, log_norm = self._quadrature.log_weights(mean, std)
         joint += log_w
-        top = np.maximum.reduce(joint, axis=0)
+        top = np.maximum.reduce(joint, axis=2, keepdims=True)
         joint -= top
         e = np.exp(joint, out=joint)
-        sums = (self._powers @ e.reshape(len(e), -1)).reshape(3, *top.shape)
-        total = sums[0]
-        moments = np.stack([sums[1] / total, sums[2] / total], axis=-1)
-        post = np.transpose(e / total, (1, 2, 0)) if grid else None
-        return np.log(total) + top - log_norm, moments, post
+        sums = (e.reshape(-1, e.shape[2]) @ self._powers).reshape(*top.shape[:2], 3)
+        total = sums[..., 0]
+        moments = sums[..., 1:] / total[..., None]
+        post = e / total[..., None] if grid else None
+        return np.log(total) + top[..., 0] - log_norm, moments, post
 
     @functools.cached_property
     def _powers(self) -> np.ndarray:
-        """The rows 1, phase and phase^2 of the grid, shape (3, n_phase)."""
+        """The columns 1, phase and phase^2 of the grid, shape (n_phase, 3)."""
         g = self.phase_grid
-        return np.stack([np.ones_like(g), g, g * g])
+        return np.stack([np.ones_like(g), g, g * g], axis=1)
 
     def _on_window(
         self,

@@ -199,16 +199,15 @@ class ObservationModel:
             any_missing: False promises that y has no NaN (skips the search for patterns).
 
         Returns:
-            shape (n_grid, n, n_classes); 0 for a sample with nothing observed.
+            shape (n, n_classes, n_grid); 0 for a sample with nothing observed.
         """
-        floor = self.log_outlier(y, any_missing)[None, :, None]
         if not any_missing:
-            return np.maximum(self.table(self._all).log_density_grid(y), floor)
-        out = np.zeros((self.n_grid, len(y), self.n_classes))
+            out = self.table(self._all).log_density_grid(y)
+            return np.maximum(out, self._log_floor_all, out=out)
+        out = np.zeros((len(y), self.n_classes, self.n_grid))
         for obs, rows in _patterns(y):
-            out[:, rows] = self.table(obs).log_density_grid(y[rows])
-        seen = ~np.logical_and.reduce(np.isnan(y), axis=1)
-        return np.maximum(out, np.where(seen[None, :, None], floor, 0.0), out=out)
+            out[rows] = self.table(obs).log_density_grid(y[rows])
+        return _floored(out, self.log_outlier(y)[:, None, None], y)
 
     def log_density_at(
         self, phase: np.ndarray, y: np.ndarray, any_missing: bool = True

@@ -120,33 +120,48 @@ class GaussianTable:
         return _whitened(obs, params)
 
     def log_density_grid(self, y: np.ndarray) -> np.ndarray:
-        """Log-densities of samples at every grid point of every class, (n_grid, n, n_classes).
+        """Log-densities of samples at every grid point of every class, (n, n_classes, n_grid).
 
         Args:
             y: Samples, shape (n, n_dims) (only ``dims`` are read).
         """
-        return _whitened([y[None, :, d, None] for d in self.dims], self._grid_params)
+        out = _whitened([y[:, d, None] for d in self.dims], self._grid_params)
+        return out.reshape(len(y), self.n_classes, self.n_grid)
 
     @functools.cached_property
     def _grid_params(self) -> list[np.ndarray]:
-        """The parameters laid out (n_grid, 1, n_classes), for broadcasting against samples."""
-        return [p.reshape(self.n_grid, 1, self.n_classes) for p in self.table]
+        """The parameters laid out (1, n_classes * n_grid), class after class.
+
+        Against samples as a column, every operation then runs along rows of
+        n_classes * n_grid contiguous entries (on 30 classes and 101 grid points, 0.6 of the
+        time of a (n_grid, n, n_classes) layout, measured in one run).
+        """
+        shape = (self.n_grid, self.n_classes)
+        return [np.ascontiguousarray(p.reshape(shape).T).reshape(1, -1) for p in self.table]
 
 
 def _whitened(y: list[np.ndarray], params: list[np.ndarray]) -> np.ndarray:
-    """``log N`` from the factors: y[b] broadcast against the parameter arrays (see the table)."""
+    """``log N`` from the factors: y[b] broadcast against the parameter arrays (see the table).
+
+    In place after the residuals: ``m + 3`` arrays of the broadcast shape in all, for ``m``
+    observed dimensions.
+    """
     m = len(y)
-    r = [y[b] - params[b] for b in range(m)]
-    out = params[-1]
+    r = [np.subtract(y[b], params[b]) for b in range(m)]
+    z, part, out = np.empty_like(r[0]), np.empty_like(r[0]), np.empty_like(r[0])
     w = m
     with np.errstate(over="ignore", invalid="ignore"):  # far samples: -inf, floored later
         for a in range(m):
-            z = params[w] * r[0]
+            np.multiply(params[w], r[0], out=z)
             for b in range(1, a + 1):
-                z = z + params[w + b] * r[b]
+                z += np.multiply(params[w + b], r[b], out=part)
+            np.square(z, out=z)
+            if a == 0:
+                np.subtract(params[-1], z, out=out)
+            else:
+                out -= z
             w += a + 1
-            out = out - z * z
-    return np.asarray(out)
+    return out
 
 
 def log_normal_pairs(resid: np.ndarray, cov: np.ndarray, dims: Sequence[int]) -> np.ndarray:

@@ -109,24 +109,36 @@ class Evidence:
         prior = self.phase_prior
         mean, std = prior.moments(t)
         lo, width = prior.widths(mean, std)
-        need = np.maximum.reduce(width, axis=1)
-        size = 2 ** np.ceil(np.log2(np.maximum(need, _MIN_WINDOW))).astype(int)
-        size[size > prior.n_phase // 2] = prior.n_phase
+        size = self._window_sizes[np.maximum.reduce(width, axis=1)]
+        if len(t) == 1:  # one sample (a stream's update): no grouping, no copies
+            return Terms(*self._block(int(size[0]), y, lo, mean, std, any_missing, grid))
         n, k = len(t), self.n_classes
         inc, moments = np.empty((n, k)), np.empty((n, k, 2))
         post = np.zeros((n, k, prior.n_phase)) if grid else None
-        for w in [int(size[0])] if n == 1 else np.unique(size).tolist():
-            rows = np.arange(1) if n == 1 else np.flatnonzero(size == w)
+        for w in np.unique(size).tolist():
+            rows = np.flatnonzero(size == w)
             for start in range(0, len(rows), _BLOCK):
                 r = rows[start : start + _BLOCK]
-                if w == prior.n_phase:
-                    parts = self._on_grid(y[r], mean[r], std[r], any_missing, grid)
-                else:
-                    parts = self._on_window(y[r], lo[r], w, mean[r], std[r], any_missing, grid)
+                parts = self._block(w, y[r], lo[r], mean[r], std[r], any_missing, grid)
                 inc[r], moments[r] = parts[0], parts[1]
                 if post is not None:
                     post[r] = parts[2]
         return Terms(inc, moments, post)
+
+    def _block(
+        self,
+        width: int,
+        y: np.ndarray,
+        lo: np.ndarray,
+        mean: np.ndarray,
+        std: np.ndarray,
+        any_missing: bool,
+        grid: bool,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+        """The integral of a block of samples on windows of ``width`` points (or the grid)."""
+        if width == self.phase_prior.n_phase:
+            return self._on_grid(y, mean, std, any_missing, grid)
+        return self._on_window(y, lo, width, mean, std, any_missing, grid)
 
     def _on_grid(
         self, y: np.ndarray, mean: np.ndarray, std: np.ndarray, any_missing: bool, grid: bool
@@ -147,6 +159,11 @@ class Evidence:
         moments = sums[..., 1:] / total[..., None]
         post = e / total[..., None] if grid else None
         return np.log(total) + top[..., 0] - log_norm, moments, post
+
+    @functools.cached_property
+    def _window_sizes(self) -> np.ndarray:
+        """Window width by number of points needed, shape (n_phase + 1,)."""
+        return _window_sizes(self.phase_prior.n_phase)
 
     @functools.cached_property
     def _powers(self) -> np.ndarray:
@@ -231,3 +248,12 @@ def _moments(weights: np.ndarray, phase: np.ndarray) -> np.ndarray:
     """Mean and second moment of phases under normalised weights over the last axis."""
     first = np.add.reduce(weights * phase, axis=-1)
     return np.stack([first, np.add.reduce(weights * phase * phase, axis=-1)], axis=-1)
+
+
+def _window_sizes(n_phase: int) -> np.ndarray:
+    """Window width for each number of points needed, 0 to n_phase: rounded up to a power of
+    two (at least ``_MIN_WINDOW``), or the whole grid where that exceeds half of it."""
+    need = np.maximum(np.arange(n_phase + 1), _MIN_WINDOW)
+    size = 2 ** np.ceil(np.log2(need)).astype(int)
+    size[size > n_phase // 2] = n_phase
+    return size

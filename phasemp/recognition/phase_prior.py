@@ -82,6 +82,7 @@ class PhasePrior:
             ],
             axis=1,
         )  # (T, K, 2): mean and deviation at the union's times
+        self._slope = np.diff(self._table, axis=0) / np.diff(times)[:, None, None]  # per [s]
         self.phase_grid = np.asarray(phase_grid, dtype=float)
         cell = np.gradient(self.phase_grid)  # the trapezoid rule of PhaseQuadrature
         cell[0] = 0.5 * (self.phase_grid[1] - self.phase_grid[0])
@@ -102,10 +103,9 @@ class PhasePrior:
             t: Times, shape (n,), in [s] on the training recordings' clock.
         """
         times = self._times
-        i = np.minimum(np.maximum(times.searchsorted(t, side="right") - 1, 0), len(times) - 2)
-        frac = np.minimum(np.maximum((t - times[i]) / (times[i + 1] - times[i]), 0.0), 1.0)
-        low = self._table[i]
-        v = low + frac[:, None, None] * (self._table[i + 1] - low)
+        t = np.minimum(np.maximum(t, times[0]), times[-1])  # constant outside the table
+        i = np.minimum(times.searchsorted(t, side="right") - 1, len(times) - 2)
+        v = self._table[i] + (t - times[i])[:, None, None] * self._slope[i]
         return v[..., 0], v[..., 1]
 
     def widths(self, mean: np.ndarray, std: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

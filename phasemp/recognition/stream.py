@@ -238,9 +238,11 @@ class RecognitionStream:
 
     def _combine(self, t: np.ndarray, inc: np.ndarray, terms: Terms) -> _Step:
         """Accumulate the evidence, the class posterior, the mixed phase moments."""
-        cum = inc.copy()
-        cum[0] += self._cum
-        if len(t) > 1:
+        if len(t) == 1:
+            cum = inc + self._cum
+        else:
+            cum = inc.copy()
+            cum[0] += self._cum
             np.add.accumulate(cum, axis=0, out=cum)
         odds = cum - np.maximum.reduce(cum, axis=1, keepdims=True)
         post = np.exp(np.maximum(odds, -self.evidence.max_log_odds, out=odds), out=odds)

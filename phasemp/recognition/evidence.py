@@ -251,8 +251,11 @@ def _moments(weights: np.ndarray, phase: np.ndarray) -> np.ndarray:
 
 
 def _window_sizes(n_phase: int) -> np.ndarray:
-    """Window width for each number of points needed, 0 to n_phase: rounded up to a power of
-    two (at least ``_MIN_WINDOW``), or the whole grid where that exceeds half of it."""
+    """Window width for each number of points needed, 0 to n_phase, shape (n_phase + 1,).
+
+    Rounded up to a power of two (at least ``_MIN_WINDOW``), or the whole grid where that
+    exceeds half of it.
+    """
     need = np.maximum(np.arange(n_phase + 1), _MIN_WINDOW)
     size = 2 ** np.ceil(np.log2(need)).astype(int)
     size[size > n_phase // 2] = n_phase

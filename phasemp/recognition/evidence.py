@@ -166,6 +166,11 @@ class Evidence:
         return _window_sizes(self.phase_prior.n_phase)
 
     @functools.cached_property
+    def _grid_squared(self) -> np.ndarray:
+        """The grid's phases squared, shape (n_phase,)."""
+        return self.phase_grid**2
+
+    @functools.cached_property
     def _powers(self) -> np.ndarray:
         """The columns 1, phase and phase^2 of the grid, shape (n_phase, 3)."""
         g = self.phase_grid
@@ -233,15 +238,15 @@ class Evidence:
         """Every sample at its estimate: the mass split onto the estimate's grid neighbours."""
         inc = self.observation.log_density_at(est, y, any_missing)
         lo, frac = neighbours(est, self.phase_grid)
-        g = self.phase_grid
-        second = (1.0 - frac) * g[lo] ** 2 + frac * g[lo + 1] ** 2
-        moments = np.broadcast_to(
-            np.stack([est, second], axis=1)[:, None, :], (len(est), self.n_classes, 2)
-        )
+        sq = self._grid_squared
+        moments = np.empty((len(est), self.n_classes, 2))
+        moments[..., 0] = est[:, None]
+        moments[..., 1] = (sq[lo] + frac * (sq[lo + 1] - sq[lo]))[:, None]
         post = None
         if grid:
-            post = np.broadcast_to(spread(est, g)[:, None, :], (len(est), self.n_classes, len(g)))
-        return Terms(inc, np.array(moments), None if post is None else np.array(post))
+            post = np.empty((len(est), self.n_classes, len(sq)))
+            post[...] = spread(est, self.phase_grid)[:, None, :]
+        return Terms(inc, moments, post)
 
 
 def _moments(weights: np.ndarray, phase: np.ndarray) -> np.ndarray:

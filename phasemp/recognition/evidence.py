@@ -19,7 +19,7 @@ from typing import NamedTuple
 import numpy as np
 
 from phasemp.learning.phase_distribution import PhaseQuadrature
-from phasemp.recognition.observation_model import ObservationModel
+from phasemp.recognition.observation_model import EXP_FLOOR, ObservationModel
 from phasemp.recognition.phase_filter import PhaseFilter
 from phasemp.recognition.phase_grid import neighbours, spread
 from phasemp.recognition.phase_prior import PhasePrior
@@ -153,7 +153,7 @@ class Evidence:
         joint += log_w
         top = np.maximum.reduce(joint, axis=2, keepdims=True)
         joint -= top
-        e = np.exp(joint, out=joint)
+        e = np.exp(np.maximum(joint, EXP_FLOOR, out=joint), out=joint)
         sums = (e.reshape(-1, e.shape[2]) @ self._powers).reshape(*top.shape[:2], 3)
         total = sums[..., 0]
         moments = sums[..., 1:] / total[..., None]
@@ -193,7 +193,7 @@ class Evidence:
         log_w, log_norm = prior.log_weights(index, mean, std)
         joint += log_w
         top = np.maximum.reduce(joint, axis=2)
-        e = np.exp(joint - top[..., None])
+        e = np.exp(np.maximum(joint - top[..., None], EXP_FLOOR))
         total = np.add.reduce(e, axis=2)
         e /= total[..., None]
         post = None

@@ -231,7 +231,7 @@ class ObservationModel:
         resid = y.T[:, :, None] - mean  # (n_dims, n, K)
         if not any_missing:
             out = log_normal_pairs(resid, cov, range(self.n_dims))
-            return np.maximum(out, self.log_outlier(y, False)[:, None])
+            return np.maximum(out, self._log_floor_all, out=out)
         out = np.zeros((len(y), self.n_classes))
         for obs, rows in _patterns(y):
             dims = np.flatnonzero(obs).tolist()

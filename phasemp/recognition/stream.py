@@ -352,6 +352,10 @@ class RecognitionStream:
 
 def _check_estimates(est: np.ndarray) -> None:
     """Finite estimates must lie in [0, 1]; NaN and inf mean "no estimate"."""
+    if len(est) == 1:  # a stream's update: one comparison, no arrays
+        value = float(est[0])
+        if not math.isfinite(value) or 0.0 <= value <= 1.0:
+            return
     bad = np.isfinite(est) & ~((est >= 0.0) & (est <= 1.0))
     if np.any(bad):
         i = int(np.flatnonzero(bad)[0])

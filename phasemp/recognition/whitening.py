@@ -105,19 +105,25 @@ class GaussianTable:
         n_classes = self.n_classes
         k = np.arange(n_classes)[None, :, None] if classes is None else classes
         if position.dtype.kind in "iu":
-            row = position * n_classes + k
-            params = [np.take(p, row) for p in self.table]
+            gathered = np.take(self.table, position * n_classes + k, axis=1)
         else:  # every parameter interpolated between the two grid points
             lo = np.minimum(position.astype(np.intp), self.n_grid - 2)
-            frac = position - lo
             row = lo * n_classes + k
-            params = []
-            for p in self.table:
-                low = np.take(p, row)
-                params.append(low + frac * (np.take(p, row + n_classes) - low))
+            gathered = np.take(self.table, row, axis=1)
+            gathered += (position - lo) * np.take(self._steps, row, axis=1)
         shape = (len(y), *(1,) * (position.ndim - 1))
         obs = [y[:, d].reshape(shape) for d in self.dims]
-        return _whitened(obs, params)
+        return _whitened(obs, list(gathered))
+
+    @functools.cached_property
+    def _steps(self) -> np.ndarray:
+        """Each parameter's change from a grid point to the next, (n_params, (n_grid - 1) * K).
+
+        With it every parameter of every position is gathered in two calls, not two per
+        parameter: the densities of 8 samples at 600 fractional positions of 30 classes took
+        0.68 of the time (the same bits; medians of 3000 alternated runs).
+        """
+        return self.table[:, self.n_classes :] - self.table[:, : -self.n_classes]
 
     def log_density_grid(self, y: np.ndarray) -> np.ndarray:
         """Log-densities of samples at every grid point of every class, (n, n_classes, n_grid).

@@ -124,6 +124,8 @@ class PhaseFilter:
         self.s_grid = np.linspace(0.0, 1.0, int(n_states))
         shapes = np.array([m.shape_ for m in models], dtype=float)  # (K, 2)
         self.class_phases = special.betainc(shapes[:, :1], shapes[:, 1:], self.s_grid)
+        self._phase_starts = self.class_phases[:, :-1].reshape(-1)  # per cell of s
+        self._phase_steps = np.diff(self.class_phases, axis=1).reshape(-1)
         self.emission = ObservationModel(
             models, self.class_phases, outlier_probability, outlier_box
         )
@@ -344,10 +346,9 @@ class PhaseFilter:
         n_s = len(self.s_grid) - 1
         u = s * n_s
         lo = np.minimum(u.astype(np.intp), n_s - 1)
-        row = lo + klass * (n_s + 1)
-        flat = self.class_phases.reshape(-1)  # row k * n_states + j
-        low = np.take(flat, row)
-        return np.asarray(low + (u - lo) * (np.take(flat, row + 1) - low))
+        row = lo + klass * n_s
+        low = np.take(self._phase_starts, row)  # row k * (n_states - 1) + j: cell j of class k
+        return np.asarray(low + (u - lo) * np.take(self._phase_steps, row))
 
     def _on_grid(
         self, phase: np.ndarray, w: np.ndarray, klass: np.ndarray, grid: np.ndarray

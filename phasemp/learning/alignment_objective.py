@@ -7,7 +7,9 @@ demonstration, and linearises both with analytic derivatives.
 
 from __future__ import annotations
 
+from collections import OrderedDict
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 from scipy import special
@@ -94,8 +96,47 @@ class Linearisation:
     J_fit: np.ndarray  # (n_demos, n_max * n_dims, 2)
 
 
+class _Point:
+    """What the objective computes at one state, each part at most once.
+
+    The phases and their derivatives, the features and their phase derivatives (one pass), the
+    weight fit; the phase-domain curves when first asked.
+    """
+
+    def __init__(self, objective: AlignmentObjective, state: AlignmentState) -> None:
+        batch = objective.batch
+        phase, d_on, d_dur = window_phase(
+            batch.t, state.a, state.b, state.onset, state.end - state.onset
+        )
+        # With the end held, moving the onset changes the duration too: d/d_on - d/d_dur.
+        self.dp_on, self.dp_end = (d_on - d_dur) * batch.mask, d_dur * batch.mask
+        Phi, self.dPhi = batch_features(objective.basis, phase, batch.mask, max_derivative=1)
+        self.fit = fit_weights(batch, phase, objective.basis, objective.ridge, Phi)
+        self.u = objective.grid_u(state)
+        self.grid_times = state.onset[:, None] + (state.end - state.onset)[:, None] * self.u
+        self._objective = objective
+
+    @cached_property
+    def curves(self) -> np.ndarray:
+        """The demonstrations in the phase domain, shape (n_demos, n_grid, n_dims)."""
+        objective = self._objective
+        if objective.variant == "mp":
+            curves = objective.Phi_grid @ self.fit.W
+        else:
+            curves = objective.batch.resample(self.grid_times)
+        return objective.centred(curves)
+
+
 class AlignmentObjective:
-    """The alignment objective and its Jacobian, vectorised over demonstrations."""
+    """The alignment objective and its Jacobian, vectorised over demonstrations.
+
+    The iteration asks for the same state more than once (a trial step's evaluation, then its
+    linearisation once accepted; the start of every loop; the final report): the objective
+    keeps what it computed at its last few states, keyed by the states' values (on one
+    reaching class, 58 weight fits of 25 distinct states before).
+    """
+
+    _MEMORY = 3  # states remembered: the current one, a trial, and one more
 
     def __init__(
         self,
@@ -113,8 +154,9 @@ class AlignmentObjective:
         self.grid = np.linspace(0.0, 1.0, n_grid)
         self.Phi_grid = basis.features(self.grid)
         self._u_cache: dict[tuple[float, float], np.ndarray] = {}
+        self._points: OrderedDict[bytes, _Point] = OrderedDict()
 
-    def _grid_u(self, state: AlignmentState) -> np.ndarray:
+    def grid_u(self, state: AlignmentState) -> np.ndarray:
         """Normalised times of the phase grid, ``I^-1_{a,b}(grid)``, shape (n_demos, n_grid)."""
         rows = []
         for a, b in zip(state.a, state.b, strict=True):
@@ -124,33 +166,23 @@ class AlignmentObjective:
             rows.append(self._u_cache[key])
         return np.array(rows)
 
-    def sample_phase(self, state: AlignmentState, grad: bool) -> tuple[np.ndarray, ...]:
-        """Phase of every sample, and its derivatives with respect to (onset, end)."""
-        phase, d_on, d_dur = window_phase(
-            self.batch.t, state.a, state.b, state.onset, state.end - state.onset
-        )
-        if not grad:
-            return (phase,)
-        # With the end held, moving the onset changes the duration too: d/d_on - d/d_dur.
-        mask = self.batch.mask
-        return phase, (d_on - d_dur) * mask, d_dur * mask
+    def _point(self, state: AlignmentState) -> _Point:
+        """The computations at a state, remembered for the last few states."""
+        key = b"".join(x.tobytes() for x in (state.a, state.b, state.onset, state.end))
+        point = self._points.get(key)
+        if point is None:
+            point = self._points[key] = _Point(self, state)
+            if len(self._points) > self._MEMORY:
+                self._points.popitem(last=False)
+        else:
+            self._points.move_to_end(key)
+        return point
 
     def fit(self, state: AlignmentState) -> WeightFit:
         """Ridge weight fit of every demonstration under the state's profiles."""
-        (phase,) = self.sample_phase(state, grad=False)
-        return fit_weights(self.batch, phase, self.basis, self.ridge)
+        return self._point(state).fit
 
-    def _grid_times(self, state: AlignmentState, u: np.ndarray) -> np.ndarray:
-        return state.onset[:, None] + (state.end - state.onset)[:, None] * u
-
-    def _curves(self, state: AlignmentState, wf: WeightFit, u: np.ndarray) -> np.ndarray:
-        if self.variant == "mp":
-            curves = self.Phi_grid @ wf.W
-        else:
-            curves = self.batch.resample(self._grid_times(state, u))
-        return self._centred(curves)
-
-    def _centred(self, curves: np.ndarray) -> np.ndarray:
+    def centred(self, curves: np.ndarray) -> np.ndarray:
         """Curves (n_demos, n_grid, n_dims) less their mean over phase, if offsets are ignored."""
         if not self.ignore_offsets:
             return curves
@@ -158,26 +190,24 @@ class AlignmentObjective:
 
     def evaluate(self, state: AlignmentState) -> Evaluation:
         """Fit residuals and phase-domain curves of a state."""
-        wf = self.fit(state)
-        return Evaluation(wf.cost, self._curves(state, wf, self._grid_u(state)))
+        point = self._point(state)
+        return Evaluation(point.fit.cost, point.curves)
 
     def linearise(self, state: AlignmentState, distance: bool = True) -> Linearisation:
         """Residuals and analytic Jacobians with respect to (onset, end) of each demonstration.
 
         With ``distance=False`` only the fit term's are computed (the distance's are empty).
         """
-        batch = self.batch
-        phase, dp_on, dp_end = self.sample_phase(state, grad=True)
-        n, n_max = phase.shape
-        Phi0, dPhi = batch_features(self.basis, phase, batch.mask, max_derivative=1)
-        wf = fit_weights(batch, phase, self.basis, self.ridge, Phi0)
+        batch, point = self.batch, self._point(state)
+        wf = point.fit
+        n = wf.W.shape[0]
         inv_n = (1.0 / batch.counts)[:, None, None]
         PhiT = np.swapaxes(wf.Phi, 1, 2)
         scale_fit = np.sqrt(self.fit_weight / batch.counts)[:, None, None]
         scale_dist = 1.0 / np.sqrt(len(self.grid))
         fit_cols, dW_cols = [], []
-        for dp in (dp_on, dp_end):
-            dPhi_k = dPhi * dp[..., None]
+        for dp in (point.dp_on, point.dp_end):
+            dPhi_k = point.dPhi * dp[..., None]
             dPhiW = dPhi_k @ wf.W
             # Derivative of the ridge solution W = A^-1 Phi^T y / n.
             rhs = (np.swapaxes(dPhi_k, 1, 2) @ wf.residual - PhiT @ dPhiW) * inv_n
@@ -192,15 +222,14 @@ class AlignmentObjective:
             return Linearisation(
                 Evaluation(wf.cost, empty[..., None]), empty, empty[..., None], r_fit, J_fit
             )
-        u = self._grid_u(state)
-        curves = self._curves(state, wf, u)
+        curves, u = point.curves, point.u
         if self.variant == "mp":
             dist_cols = [self.Phi_grid @ dW for dW in dW_cols]
         else:
             # Eq. 7's derivative: the demonstration's velocity at the warped times.
-            vel = batch.resample(self._grid_times(state, u), derivative=True)
+            vel = batch.resample(point.grid_times, derivative=True)
             dist_cols = [vel * (1.0 - u)[..., None], vel * u[..., None]]
-        dist_cols = [self._centred(col).reshape(n, -1) for col in dist_cols]
+        dist_cols = [self.centred(col).reshape(n, -1) for col in dist_cols]
         evaluation = Evaluation(wf.cost, curves)
         return Linearisation(
             evaluation,

@@ -31,6 +31,7 @@ from phasemp.errors import InvalidParameterError
 from phasemp.learning.alignment_objective import (
     AlignmentObjective,
     AlignmentState,
+    Evaluation,
     WindowBounds,
     classic_state,
     detected_state,
@@ -174,14 +175,13 @@ def align_batch(
     )
     log_scale = float(np.log(batch.scale))
     classic = classic_state(batch)
+    classic_eval = objective.evaluate(classic)
     n = len(batch.counts)
-    candidates = [
-        score_candidate(criterion, classic, "classic", np.ones(n, bool), alphas, log_scale)
-    ]
-    states, histories = (
-        [classic],
-        [np.array([objective.evaluate(classic).cost(settings.fit_weight).mean()])],
-    )
+    kept = np.ones(n, bool)
+    fitted = objective.fit(classic)
+    candidates = [score_candidate(criterion, classic, "classic", kept, alphas, log_scale, fitted)]
+    states = [classic]
+    histories = [np.array([classic_eval.cost(settings.fit_weight).mean()])]
     shapes = checked_shape(settings.shape)
     with _progress(settings) as bar:
         budget = IterationBudget(settings.max_iter, bar)
@@ -189,15 +189,13 @@ def align_batch(
             share = budget.share(len(shapes) - k)
             start = _start(objective, bounds, a, b)
             aligned, history = align_windows(objective, bounds, start, share, settings.tol)
-            options = _per_demo_options(criterion, batch, aligned, alphas, log_scale)
-            for state, candidate in options:
+            for state, candidate in _per_demo_options(criterion, objective, aligned, alphas):
                 candidates.append(candidate)
                 states.append(state)
                 histories.append(np.array(history))
     selection = Selection.of(tuple(candidates), criterion.n_folds)
-    return _result(
-        objective, selection, states[selection.chosen], histories[selection.chosen], budget.used
-    )
+    chosen = selection.chosen
+    return _result(objective, selection, states[chosen], classic_eval, histories[chosen], budget)
 
 
 @contextmanager
@@ -233,10 +231,9 @@ def _start(
 
 def _per_demo_options(
     criterion: HeldOutCriterion,
-    batch: PaddedDemonstrations,
+    objective: AlignmentObjective,
     aligned: AlignmentState,
     alphas: np.ndarray | str,
-    log_scale: float,
 ) -> list[tuple[AlignmentState, Candidate]]:
     """The aligned profiles, then those that alignment does not help over their recordings.
 
@@ -244,6 +241,8 @@ def _per_demo_options(
     shape) than with its timing fitted keeps its recording's window in the next option; until
     that set of demonstrations stops changing, at most three options.
     """
+    batch = objective.batch
+    log_scale = float(np.log(batch.scale))
     a, b = float(aligned.a[0]), float(aligned.b[0])
     window = classic_state(batch)
     window.a[:], window.b[:] = a, b
@@ -254,7 +253,8 @@ def _per_demo_options(
         for name in ("onset", "end"):
             getattr(state, name)[kept] = getattr(window, name)[kept]
         label = f"aligned ({a:g}, {b:g})" + (f", {kept.sum()} kept classic" if kept.any() else "")
-        candidate = score_candidate(criterion, state, label, kept.copy(), alphas, log_scale)
+        fitted = objective.fit(state)
+        candidate = score_candidate(criterion, state, label, kept.copy(), alphas, log_scale, fitted)
         out.append((state, candidate))
         worse = candidate.held_out_window > candidate.held_out_fitted
         if np.array_equal(worse, kept):
@@ -267,13 +267,13 @@ def _result(
     objective: AlignmentObjective,
     selection: Selection,
     state: AlignmentState,
+    classic: Evaluation,
     history: np.ndarray,
-    n_iter: int,
+    budget: IterationBudget,
 ) -> AlignmentResult:
-    """The result of the chosen option."""
+    """The result of the chosen option (``classic``: the classic profiles' evaluation)."""
     scale2 = objective.batch.scale**2
-    classic = classic_state(objective.batch)
-    fit, classic_fit = objective.fit(state), objective.fit(classic)
+    evaluation = objective.evaluate(state)
     fw = objective.fit_weight
     chosen = selection.best
     profiles, t_ref = state.profiles()
@@ -281,14 +281,14 @@ def _result(
         profiles=profiles,
         shape=chosen.shape,
         t_ref=t_ref,
-        cost=float(objective.evaluate(state).cost(fw).mean()) * scale2,
-        classic_cost=float(objective.evaluate(classic).cost(fw).mean()) * scale2,
-        residuals=fit.cost * scale2,
-        classic_residuals=classic_fit.cost * scale2,
+        cost=float(evaluation.cost(fw).mean()) * scale2,
+        classic_cost=float(classic.cost(fw).mean()) * scale2,
+        residuals=evaluation.fit_cost * scale2,
+        classic_residuals=classic.fit_cost * scale2,
         kept_classic=chosen.kept_classic,
         reasons=reasons(chosen),
         selection=selection,
-        n_iter=n_iter,
+        n_iter=budget.used,
         history=history * scale2,
     )
 

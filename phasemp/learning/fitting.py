@@ -25,6 +25,7 @@ from phasemp.learning.held_out import HeldOutCriterion
 from phasemp.learning.phase import BetaPhase, LinearPhase
 from phasemp.learning.regression import PaddedDemonstrations, fit_weights
 from phasemp.learning.selection import Selection, score_candidate, shrinkage_options
+from phasemp.learning.window_fit import window_phase
 
 __all__ = ["N_BASIS_CANDIDATES", "FitOutcome", "basis_candidates", "fit_arrays"]
 
@@ -141,12 +142,7 @@ def _moments(
     selection: Selection | None,
 ) -> FitOutcome:
     """Weights, their moments and the noise under the chosen profiles."""
-    phase = np.array(
-        [
-            np.pad(p.phase(t), (0, batch.t.shape[1] - len(t)), mode="edge")
-            for p, t in zip(profiles, _times(batch), strict=True)
-        ]
-    )
+    phase = _phases(batch, profiles)
     wf = fit_weights(batch, phase, basis, settings.ridge)
     W = wf.flat_weights()
     n, p = W.shape
@@ -192,5 +188,13 @@ def _shrinkage(
     return float(setting), "trajectory"
 
 
-def _times(batch: PaddedDemonstrations) -> list[np.ndarray]:
-    return [batch.t[i, : batch.counts[i]] for i in range(len(batch.counts))]
+def _phases(batch: PaddedDemonstrations, profiles: tuple[BetaPhase, ...]) -> np.ndarray:
+    """Every sample's phase under its demonstration's profile, shape (n_demos, n_max).
+
+    :meth:`BetaPhase.phase` of every row at once (the padding repeats the last time, so its
+    phase repeats the last phase).
+    """
+    a, b, onset, duration = (
+        np.array([getattr(p, name) for p in profiles]) for name in ("a", "b", "delta1", "duration")
+    )
+    return window_phase(batch.t, a, b, onset, duration)[0]

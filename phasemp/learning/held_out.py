@@ -30,7 +30,12 @@ from phasemp.learning.alignment_objective import AlignmentState
 from phasemp.learning.basis import GaussianBasis
 from phasemp.learning.covariance import ShrinkagePath, ledoit_wolf_intensity, shrinkage_path
 from phasemp.learning.linear_gaussian import ObservedTrajectories
-from phasemp.learning.regression import PaddedDemonstrations, batch_features, fit_weights
+from phasemp.learning.regression import (
+    PaddedDemonstrations,
+    WeightFit,
+    batch_features,
+    fit_weights,
+)
 from phasemp.learning.window_fit import window_phase
 
 __all__ = [
@@ -115,21 +120,30 @@ class HeldOutCriterion:
         self.fold = fold_of(len(batch.counts))
         self.n_folds = int(self.fold.max()) + 1
         self.in_fold = self.fold[None, :] == np.arange(self.n_folds)[:, None]  # (K, N)
+        self._windows: dict[bytes, np.ndarray] = {}
 
-    def score(self, state: AlignmentState, shrinkages: np.ndarray | str) -> HeldOutScore:
+    def score(
+        self, state: AlignmentState, shrinkages: np.ndarray | str, fit: WeightFit | None = None
+    ) -> HeldOutScore:
         """The criterion of one set of profiles at several shrinkage intensities.
 
         Args:
             state: One profile per demonstration (all of one shape).
             shrinkages: Intensities in [0, 1], shape (n_alpha,), or "ledoit-wolf" (each fold
                 its own Ledoit-Wolf intensity, towards the scaled identity).
+            fit: The weight fit of the demonstrations under ``state``'s profiles, if the caller
+                has it (the alignment has: its objective fitted the same weights).
 
         Returns:
             The scores.
         """
         batch = self.batch
-        phase, _, _ = window_phase(batch.t, state.a, state.b, state.onset, state.end - state.onset)
-        wf = fit_weights(batch, phase, self.basis, self.ridge)
+        if fit is None:
+            phase, _, _ = window_phase(
+                batch.t, state.a, state.b, state.onset, state.end - state.onset
+            )
+            fit = fit_weights(batch, phase, self.basis, self.ridge)
+        wf = fit
         X = wf.flat_weights()
         centre = X.mean(axis=0)
         Xc = X - centre
@@ -146,11 +160,12 @@ class HeldOutCriterion:
         scales = path.scales(alphas)[:, self.fold]  # (n_alpha, N, p)
         U = path.U[self.fold]
         own = np.stack([state.onset, state.end - state.onset], axis=1)
-        window = self._window()
-        timings = (window,) if np.array_equal(own, window) else (own, window)
+        features = [wf.Phi]  # at the own timing, as fitted
+        if not np.array_equal(own, self._window()):
+            features.append(self._window_features(state))
         ll = [
-            self._observed(x, state, W, cov_y).rotated(U).log_density(scales, diagonal=True)
-            for x in timings
+            self._observed(Phi, W, cov_y).rotated(U).log_density(scales, diagonal=True)
+            for Phi in features
         ]
         alpha_out = alphas[:, 0] if isinstance(shrinkages, np.ndarray) else np.full(1, np.nan)
         return HeldOutScore(alpha_out, ll[0], ll[-1])
@@ -182,12 +197,20 @@ class HeldOutCriterion:
         batch = self.batch
         return np.stack([batch.t_first, batch.t_last - batch.t_first], axis=1)
 
-    def _observed(
-        self, x: np.ndarray, state: AlignmentState, W: np.ndarray, cov_y: np.ndarray
-    ) -> ObservedTrajectories:
-        """The statistics of every demonstration at timings x (n_demos, 2) under W."""
+    def _window_features(self, state: AlignmentState) -> np.ndarray:
+        """Phi at every sample with the state's shapes over the recordings (n_demos, n_max, nb).
+
+        They depend on the shapes alone: computed once per shape, for every option of it.
+        """
+        key = state.a.tobytes() + state.b.tobytes()
+        if key not in self._windows:
+            batch, x = self.batch, self._window()
+            phase, _, _ = window_phase(batch.t, state.a, state.b, x[:, 0], x[:, 1])
+            self._windows[key] = batch_features(self.basis, phase, batch.mask)[0]
+        return self._windows[key]
+
+    def _observed(self, Phi: np.ndarray, W: np.ndarray, cov_y: np.ndarray) -> ObservedTrajectories:
+        """The statistics of every demonstration with features Phi (n_demos, n_max, nb) under W."""
         batch = self.batch
-        phase, _, _ = window_phase(batch.t, state.a, state.b, x[:, 0], x[:, 1])
-        (Phi,) = batch_features(self.basis, phase, batch.mask)
         residual = (batch.y - Phi @ W) * batch.mask[..., None]
         return ObservedTrajectories.from_features(Phi, residual, cov_y)

@@ -20,7 +20,7 @@ from phasemp.learning.alignment_objective import AlignmentState
 from phasemp.learning.basis import GaussianBasis
 from phasemp.learning.held_out import HeldOutCriterion
 from phasemp.learning.phase import BetaPhase
-from phasemp.learning.regression import PaddedDemonstrations
+from phasemp.learning.regression import PaddedDemonstrations, WeightFit
 
 __all__ = [
     "SHRINKAGE_GRID",
@@ -141,6 +141,7 @@ def score_candidate(
     kept_classic: np.ndarray,
     shrinkages: np.ndarray | str,
     log_scale: float,
+    fit: WeightFit | None = None,
 ) -> Candidate:
     """Score one set of profiles.
 
@@ -152,11 +153,12 @@ def score_candidate(
         shrinkages: The intensities to weigh, or "ledoit-wolf".
         log_scale: ``log`` of the factor the samples were divided by: every log-likelihood is
             reported in the data's units.
+        fit: The weight fit under the state's profiles, if the caller has it.
 
     Returns:
         The candidate.
     """
-    score = criterion.score(state, shrinkages)
+    score = criterion.score(state, shrinkages, fit)
     size = criterion.batch.counts * criterion.batch.y.shape[2]
     shift = -size * log_scale  # the Jacobian of the scaling, per demonstration
     best = score.best

@@ -164,16 +164,16 @@ def batch_features(
     Returns:
         ``max_derivative + 1`` arrays of shape (n_demos, n_max, n_basis).
     """
-    out = [np.zeros((*phase.shape, basis.n_basis)) for _ in range(max_derivative + 1)]
     moving = mask & (phase > 0.0) & (phase < 1.0)
-    at_0, at_1 = mask & (phase == 0.0), mask & (phase == 1.0)
-    # One call: the moving samples' phases, then the two edges.
+    n_moving = int(np.count_nonzero(moving))
+    # One call: the moving samples' phases, then the two edges; a row of zeros for padding.
+    # Every sample then takes its row by index, in one pass (filling zeros and assigning
+    # through three masks took 40 % of this function on reaching's classes).
     values = basis.features_and_derivatives(np.r_[phase[moving], 0.0, 1.0], max_derivative)
-    for array, value in zip(out, values, strict=True):
-        array[moving] = value[:-2]
-        array[at_0] = value[-2]
-        array[at_1] = value[-1]
-    return tuple(out)
+    row = np.where(mask, np.where(phase >= 1.0, n_moving + 1, n_moving), n_moving + 2)
+    row[moving] = np.arange(n_moving)
+    zero = np.zeros((1, basis.n_basis))
+    return tuple(np.concatenate([value, zero])[row] for value in values)
 
 
 def fit_weights(

@@ -126,7 +126,8 @@ class ObservedTrajectories:
 
         ``log N(r; 0, Psi F F^T Psi^T + C)`` by the determinant lemma and Woodbury: with
         ``A = I + F^T info F = L L^T`` and ``u = L^-1 F^T proj``, the quadratic form is
-        ``r^T C^-1 r - |u|^2`` and the log-determinant ``log det C + 2 sum log diag L``.
+        ``r^T C^-1 r - |u|^2`` and the log-determinant ``log det C + 2 sum log diag L``
+        (L and u from one Cholesky factorisation, :func:`_bordered_cholesky`).
 
         Args:
             factor: ``F``, shape (..., k, p, p) or (p, p); with ``diagonal``, the diagonal of
@@ -137,20 +138,19 @@ class ObservedTrajectories:
             The log-densities (natural log), shape (..., k).
         """
         if diagonal:
-            A = factor[..., :, None] * self.information * factor[..., None, :]
+            A = self.information * factor[..., None, :]
+            A *= factor[..., :, None]
             b = factor * self.projection
         else:
             Ft = np.swapaxes(factor, -1, -2)
             A = Ft @ self.information @ factor
             b = (Ft @ self.projection[..., None])[..., 0]
-        A = 0.5 * (A + np.swapaxes(A, -1, -2)) + np.eye(A.shape[-1])
         try:
-            L = np.linalg.cholesky(A)
-            u2 = (np.linalg.solve(L, b[..., None])[..., 0] ** 2).sum(axis=-1)
-            log_det_a = 2.0 * np.log(np.diagonal(L, axis1=-2, axis2=-1)).sum(-1)
+            u2, log_det_a = _bordered_cholesky(A, b)
         except np.linalg.LinAlgError:
             # A = I + (positive semi-definite) has every eigenvalue >= 1; when the noise is
             # 1e30 times smaller than the weights' spread, rounding can hide that from Cholesky.
+            A = 0.5 * (A + np.swapaxes(A, -1, -2)) + np.eye(A.shape[-1])
             vals, vecs = np.linalg.eigh(A)
             vals = np.maximum(vals, 1.0)
             u2 = ((np.swapaxes(vecs, -1, -2) @ b[..., None])[..., 0] ** 2 / vals).sum(axis=-1)
@@ -158,3 +158,35 @@ class ObservedTrajectories:
         quad = self.quadratic - u2
         log_det = self.log_det_noise + log_det_a
         return np.asarray(-0.5 * (quad + log_det + self.size * np.log(2.0 * np.pi)))
+
+
+def _bordered_cholesky(G: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``|L^-1 b|^2`` and ``log det(I + G)`` with ``I + G = L L^T``, by one factorisation.
+
+    The Cholesky factor of the bordered matrix ``[[I + G, b], [b^T, |b|^2 + 1]]`` is
+    ``[[L, 0], [u^T, l]]`` with ``u = L^-1 b``: its last row is the forward substitution, so
+    no triangular solve follows (a batched ``solve`` with L cost more than the factorisation
+    itself in the held-out criterion). ``l^2 = |b|^2 + 1 - |u|^2 >= 1`` since ``I + G >= I``.
+    Only the lower triangle is read, so G need not be symmetrised.
+
+    Args:
+        G: Positive semi-definite matrices, shape (..., p, p).
+        b: Vectors, shape (..., p).
+
+    Returns:
+        ``|u|^2`` and ``log det(I + G)``, each shape (...,).
+
+    Raises:
+        numpy.linalg.LinAlgError: Rounding hid the definiteness from the factorisation.
+    """
+    p = G.shape[-1]
+    M = np.empty((*G.shape[:-2], p + 1, p + 1))
+    M[..., :p, :p] = G
+    M[..., p, :p] = b
+    M[..., :p, p] = b
+    M[..., p, p] = (b**2).sum(axis=-1) + 1.0
+    diagonal = np.arange(p)
+    M[..., diagonal, diagonal] += 1.0
+    L = np.linalg.cholesky(M)
+    u2 = (L[..., p, :p] ** 2).sum(axis=-1)
+    return u2, 2.0 * np.log(L[..., diagonal, diagonal]).sum(axis=-1)

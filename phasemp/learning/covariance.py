@@ -10,6 +10,7 @@ eigendecomposition.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -178,7 +179,7 @@ def trajectory_target(
     A = vecs * np.sqrt(np.maximum(vals, 0.0))[..., None, :]  # (..., g, d, d)
     gram = features.T @ features
     pinv = np.linalg.solve(gram + _PINV_RIDGE * np.trace(gram) / nb * np.eye(nb), features.T)
-    Q = _kernel_factor(grid, length)  # (g, r), the kernel is Q Q^T
+    Q = _kernel_factor(grid.tobytes(), float(length))  # (g, r), the kernel is Q Q^T
     # The factor B[(d, k), (f, r)] = sum_j pinv[k, j] A_j[d, f] Q[j, r], then T = B B^T.
     M = A[..., None] * Q[:, None, None, :]  # (..., g, d, f, r)
     B = np.moveaxis(pinv @ M.reshape(*lead, g, -1), -2, -1)  # (..., d f r, nb)
@@ -202,11 +203,20 @@ def _per_phase(blocks: np.ndarray, features: np.ndarray) -> np.ndarray:
     return np.moveaxis(values, -1, -3)
 
 
-def _kernel_factor(grid: np.ndarray, length: float) -> np.ndarray:
-    """Q with ``Q Q^T`` the Gaussian kernel of ``length`` on the grid (eigenvalues > 1e-10)."""
+@functools.lru_cache(maxsize=16)
+def _kernel_factor(grid_bytes: bytes, length: float) -> np.ndarray:
+    """Q with ``Q Q^T`` the Gaussian kernel of ``length`` on the grid (eigenvalues > 1e-10).
+
+    The grid comes as its bytes: the factor depends on the grid and the length alone, and one
+    fit asks for it once per held-out option (its eigendecomposition was a third of the
+    target's time). Read-only, since it is shared.
+    """
+    grid = np.frombuffer(grid_bytes)
     values, vectors = np.linalg.eigh(np.exp(-0.5 * ((grid[:, None] - grid[None, :]) / length) ** 2))
     keep = values > 1e-10 * values.max()
-    return vectors[:, keep] * np.sqrt(values[keep])
+    Q = vectors[:, keep] * np.sqrt(values[keep])
+    Q.flags.writeable = False
+    return Q
 
 
 def ledoit_wolf_intensity(samples: np.ndarray) -> float:

@@ -117,13 +117,18 @@ class _Point:
         self._objective = objective
 
     @cached_property
+    def resampled(self) -> tuple[np.ndarray, np.ndarray]:
+        """Demonstrations and velocities at the grid's times, each (n_demos, n_grid, n_dims)."""
+        return self._objective.batch.resample(self.grid_times)
+
+    @cached_property
     def curves(self) -> np.ndarray:
         """The demonstrations in the phase domain, shape (n_demos, n_grid, n_dims)."""
         objective = self._objective
         if objective.variant == "mp":
             curves = objective.Phi_grid @ self.fit.W
         else:
-            curves = objective.batch.resample(self.grid_times)
+            curves = self.resampled[0]
         return objective.centred(curves)
 
 
@@ -227,7 +232,7 @@ class AlignmentObjective:
             dist_cols = [self.Phi_grid @ dW for dW in dW_cols]
         else:
             # Eq. 7's derivative: the demonstration's velocity at the warped times.
-            vel = batch.resample(point.grid_times, derivative=True)
+            vel = point.resampled[1]
             dist_cols = [vel * (1.0 - u)[..., None], vel * u[..., None]]
         dist_cols = [self.centred(col).reshape(n, -1) for col in dist_cols]
         evaluation = Evaluation(wf.cost, curves)

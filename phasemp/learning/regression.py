@@ -89,15 +89,18 @@ class PaddedDemonstrations:
         """Time of each demonstration's last sample, shape (n_demos,), in [s]."""
         return self.t[np.arange(len(self.counts)), self.counts - 1]
 
-    def resample(self, tq: np.ndarray, derivative: bool = False) -> np.ndarray:
-        """Linear interpolation of every demonstration at its own query times.
+    def resample(self, tq: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Linear interpolation of every demonstration, and of its velocity, at its own times.
+
+        Both from one search for the samples around each query (the alignment needs the
+        velocity at every point whose values it needs, once it accepts the point).
 
         Args:
             tq: Query times, shape (n_demos, n_query), in [s]; clamped to each recording.
-            derivative: Interpolate ``ydot`` instead of ``y``; zero outside the recording.
 
         Returns:
-            Values, shape (n_demos, n_query, n_dims).
+            Values of ``y`` and of ``ydot`` (zero outside the recording), each shape
+            (n_demos, n_query, n_dims).
         """
         n, n_max = self.t.shape
         t0, t1 = self.t_first[:, None], self.t_last[:, None]
@@ -115,12 +118,11 @@ class PaddedDemonstrations:
         ta = self.t[rows, lo]
         tb = self.t[rows, lo + 1]
         frac = ((tc.ravel() - ta) / (tb - ta))[:, None]
-        values = self.ydot if derivative else self.y
-        out = (1.0 - frac) * values[rows, lo] + frac * values[rows, lo + 1]
-        out = out.reshape(n, tq.shape[1], -1)
-        if derivative:
-            out = out * inside[..., None]
-        return out
+        values, velocities = (
+            ((1.0 - frac) * v[rows, lo] + frac * v[rows, lo + 1]).reshape(n, tq.shape[1], -1)
+            for v in (self.y, self.ydot)
+        )
+        return values, velocities * inside[..., None]
 
 
 @dataclass(frozen=True)

@@ -28,15 +28,14 @@ from dataclasses import dataclass
 import numpy as np
 
 from phasemp.errors import InvalidParameterError
-from phasemp.learning.alignment_objective import (
-    AlignmentObjective,
+from phasemp.learning.alignment_objective import AlignmentObjective, Evaluation
+from phasemp.learning.alignment_result import AlignmentResult, reasons
+from phasemp.learning.alignment_state import (
     AlignmentState,
-    Evaluation,
     WindowBounds,
     classic_state,
     detected_state,
 )
-from phasemp.learning.alignment_result import AlignmentResult, reasons
 from phasemp.learning.alignment_steps import IterationBudget, align_windows
 from phasemp.learning.basis import GaussianBasis
 from phasemp.learning.held_out import HeldOutCriterion

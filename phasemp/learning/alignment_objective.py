@@ -1,8 +1,8 @@
 """The alignment objective of :mod:`phasemp.learning.alignment`, vectorised over demonstrations.
 
-Internal to :mod:`phasemp.learning`: a state holds every demonstration's profile (shape, onset
-and end times); the objective evaluates Eq. 7's distance and the fit residual of each
-demonstration, and linearises both with analytic derivatives.
+Internal to :mod:`phasemp.learning`: for a state (every demonstration's profile,
+:mod:`phasemp.learning.alignment_state`) the objective evaluates Eq. 7's distance and the fit
+residual of each demonstration, and linearises both with analytic derivatives.
 """
 
 from __future__ import annotations
@@ -14,8 +14,8 @@ from functools import cached_property
 import numpy as np
 from scipy import special
 
+from phasemp.learning.alignment_state import AlignmentState
 from phasemp.learning.basis import GaussianBasis
-from phasemp.learning.phase import BetaPhase
 from phasemp.learning.regression import (
     PaddedDemonstrations,
     WeightFit,
@@ -24,40 +24,7 @@ from phasemp.learning.regression import (
 )
 from phasemp.learning.window_fit import window_phase
 
-__all__ = [
-    "AlignmentObjective",
-    "AlignmentState",
-    "Evaluation",
-    "Linearisation",
-    "WindowBounds",
-    "classic_state",
-    "detected_state",
-]
-
-
-@dataclass
-class AlignmentState:
-    """Per-demonstration profile parameters: shape (a, b), onset and end times in [s]."""
-
-    a: np.ndarray
-    b: np.ndarray
-    onset: np.ndarray
-    end: np.ndarray
-
-    def copy(self) -> AlignmentState:
-        """An independent copy."""
-        return AlignmentState(self.a.copy(), self.b.copy(), self.onset.copy(), self.end.copy())
-
-    def profiles(self) -> tuple[tuple[BetaPhase, ...], float]:
-        """The profiles, expressed against ``t_ref`` = the mean end time, and ``t_ref``."""
-        t_ref = float(self.end.mean())
-        return (
-            tuple(
-                BetaPhase(a, b, on, en - t_ref, t_ref)
-                for a, b, on, en in zip(self.a, self.b, self.onset, self.end, strict=True)
-            ),
-            t_ref,
-        )
+__all__ = ["AlignmentObjective", "Evaluation", "Linearisation"]
 
 
 @dataclass
@@ -243,58 +210,3 @@ class AlignmentObjective:
             r_fit,
             J_fit,
         )
-
-
-class WindowBounds:
-    """Box bounds on (onset, end) and a floor on the duration, per demonstration."""
-
-    def __init__(self, batch: PaddedDemonstrations, min_duration: float) -> None:
-        t0, t1 = batch.t_first, batch.t_last
-        rec = t1 - t0
-        self.floor = min_duration * rec
-        self.on_lo, self.on_hi = t0 - 0.5 * rec, t1 - self.floor
-        self.end_lo, self.end_hi = t0 + self.floor, t1 + 0.5 * rec
-
-    def project(self, state: AlignmentState, step: np.ndarray) -> AlignmentState:
-        """The state moved by ``step`` (n_demos, 2), projected onto the bounds."""
-        onset = np.clip(state.onset + step[:, 0], self.on_lo, self.on_hi)
-        end = np.clip(state.end + step[:, 1], self.end_lo, self.end_hi)
-        short = end - onset < self.floor
-        mid = 0.5 * (onset + end)
-        onset = np.where(short, mid - 0.5 * self.floor, onset)
-        end = np.where(short, mid + 0.5 * self.floor, end)
-        return AlignmentState(state.a.copy(), state.b.copy(), onset, end)
-
-
-def classic_state(batch: PaddedDemonstrations) -> AlignmentState:
-    """The classic normalisation: linear profiles over each whole recording."""
-    n = len(batch.counts)
-    return AlignmentState(np.ones(n), np.ones(n), batch.t_first.copy(), batch.t_last.copy())
-
-
-def detected_state(batch: PaddedDemonstrations, a: float, b: float, level: float) -> AlignmentState:
-    """Profiles placed where each recording's progress crosses ``level`` and ``1 - level``.
-
-    Progress is the path length travelled so far over the whole path length (dimensions scaled
-    by their range, speeds below twice the recording's tenth-percentile speed counted as rest, so
-    sensor noise during rest adds nothing). Under a profile of shape (a, b) it crosses those
-    levels near the normalised times ``I^-1_{a,b}(level)`` and ``I^-1_{a,b}(1 - level)``, which
-    fixes onset and duration. For rest-to-rest movements this starts the search near the
-    movement instead of at the recording's ends, where the flat tails of a sigmoid make a local
-    minimum.
-    """
-    span = batch.y.max(axis=1, keepdims=True) - batch.y.min(axis=1, keepdims=True)
-    step = np.linalg.norm(np.diff(batch.y / np.maximum(span, 1e-12), axis=1), axis=2)
-    step = np.where(batch.mask[:, 1:], step, np.nan)
-    floor = 2.0 * np.nanpercentile(step, 10, axis=1, keepdims=True)
-    step = np.nan_to_num(np.maximum(step - floor, 0.0))
-    path = np.concatenate([np.zeros((len(step), 1)), np.cumsum(step, axis=1)], axis=1)
-    progress = path / np.maximum(path[:, -1:], 1e-12)
-    rows = np.arange(len(batch.counts))
-    t_lo = batch.t[rows, np.argmax(progress >= level, axis=1)]
-    t_hi = batch.t[rows, np.argmax(progress >= 1.0 - level, axis=1)]
-    u_lo, u_hi = special.betaincinv(a, b, [level, 1.0 - level])
-    duration = np.maximum(t_hi - t_lo, 1e-6) / (u_hi - u_lo)
-    onset = t_lo - duration * u_lo
-    n = len(rows)
-    return AlignmentState(np.full(n, a), np.full(n, b), onset, onset + duration)

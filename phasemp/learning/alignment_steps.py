@@ -24,12 +24,8 @@ from collections.abc import Callable, Iterator
 
 import numpy as np
 
-from phasemp.learning.alignment_objective import (
-    AlignmentObjective,
-    AlignmentState,
-    Linearisation,
-    WindowBounds,
-)
+from phasemp.learning.alignment_objective import AlignmentObjective, Linearisation
+from phasemp.learning.alignment_state import AlignmentState, WindowBounds
 
 __all__ = ["IterationBudget", "align_windows"]
 

@@ -17,8 +17,8 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from phasemp.learning.alignment import AlignmentSettings, align_batch
-from phasemp.learning.alignment_objective import classic_state
 from phasemp.learning.alignment_result import AlignmentResult
+from phasemp.learning.alignment_state import classic_state
 from phasemp.learning.basis import GaussianBasis
 from phasemp.learning.covariance import ledoit_wolf_intensity, shrinkage_path
 from phasemp.learning.held_out import HeldOutCriterion

@@ -26,7 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from phasemp.learning.alignment_objective import AlignmentState
+from phasemp.learning.alignment_state import AlignmentState
 from phasemp.learning.basis import GaussianBasis
 from phasemp.learning.covariance import ShrinkagePath, ledoit_wolf_intensity, shrinkage_path
 from phasemp.learning.linear_gaussian import ObservedTrajectories

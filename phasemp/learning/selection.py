@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from phasemp.errors import InvalidParameterError
-from phasemp.learning.alignment_objective import AlignmentState
+from phasemp.learning.alignment_state import AlignmentState
 from phasemp.learning.basis import GaussianBasis
 from phasemp.learning.held_out import HeldOutCriterion
 from phasemp.learning.phase import BetaPhase

@@ -5,7 +5,7 @@ import pytest
 from scipy import stats
 
 from phasemp.learning import GaussianBasis
-from phasemp.learning.alignment_objective import classic_state
+from phasemp.learning.alignment_state import classic_state
 from phasemp.learning.covariance import shrinkage_path
 from phasemp.learning.held_out import HeldOutCriterion, fold_of
 from phasemp.learning.regression import PaddedDemonstrations, fit_weights

@@ -68,3 +68,26 @@ def test_the_downdated_models_are_the_models_refitted_without_each_fold(reaching
             score.window[k], _brute_force(batch, basis, state, alpha, False), rtol=1e-7
         )
     assert score.best in (0, 1) and score.value == score.totals.max()
+
+
+def test_a_given_weight_fit_and_a_second_option_of_one_shape_score_as_computed_afresh(
+    reaching_like,
+):
+    rng = np.random.default_rng(4)
+    demos = reaching_like(rng, 8, rests=(0.1, 0.5))
+    batch = PaddedDemonstrations.from_arrays([d.t for d in demos], [d.y for d in demos])
+    basis = GaussianBasis()
+    states = []
+    for shift in (0.1, 0.2):
+        state = classic_state(batch)
+        state.a[:], state.b[:] = 2.0, 2.0
+        state.onset[:] += shift  # the recordings' windows with this shape are shared
+        states.append(state)
+    alphas = np.array([0.01, 0.3])
+    criterion = HeldOutCriterion(batch, basis, 1e-6, batch.noise_floor())
+    for state in states:
+        phase, _, _ = window_phase(batch.t, state.a, state.b, state.onset, state.end - state.onset)
+        given = criterion.score(state, alphas, fit_weights(batch, phase, basis, 1e-6))
+        fresh = HeldOutCriterion(batch, basis, 1e-6, batch.noise_floor()).score(state, alphas)
+        np.testing.assert_array_equal(given.fitted, fresh.fitted)
+        np.testing.assert_array_equal(given.window, fresh.window)

@@ -2,9 +2,12 @@
 
 Targets (issue 12): a 7-DoF set of 34 demonstrations x 45 samples that neither start nor end at
 rest, at most 1 s (2.4-3.2 s before); the reaching training set (100 demonstrations, 4
-classes) at most 0.3 s; 100, 300 and 1000 demonstrations of one class growing linearly, 1000 at
-most 5 s. Each is timed in alternation with the classic fit of the same data (``align=False``,
-which still chooses its shrinkage by the held-out criterion) in the same run.
+classes) at most 0.3 s; 100, 300 and 1000 demonstrations of one class growing linearly (the
+time per demonstration is printed), 1000 at most 5 s. Each is timed in alternation with the
+classic fit of the same data (``align=False``, which still chooses its shrinkage by the
+held-out criterion) in the same run. The classic fit shares the criterion and the final
+moments with the aligned one, so work that speeds up both leaves their ratio where it was:
+read the ratio beside the absolute times.
 """
 
 from __future__ import annotations
@@ -51,11 +54,12 @@ def _row(label: str, classes: list[list[Demonstration]], target: str, **settings
         for demos in classes:
             ProMP(**settings).fit(demos, align=align)  # type: ignore[arg-type]
 
-    repeats = 5 if sum(len(c) for c in classes) < 500 else 3
+    n_demos = sum(len(c) for c in classes)
+    repeats = 5 if n_demos < 500 else 3
     aligned, classic, ratio = interleaved_ratio(lambda: fit(True), lambda: fit(False), repeats)
     print(
-        f"{label:<44} aligned {aligned:7.3f} s   classic {classic:7.3f} s   "
-        f"ratio {ratio:5.1f}   {target}"
+        f"{label:<44} aligned {aligned:7.3f} s ({aligned / n_demos * 1e3:5.2f} ms per demo)   "
+        f"classic {classic:7.3f} s   ratio {ratio:5.1f}   {target}"
     )
 
 

@@ -2,8 +2,10 @@
 
 Target (issue 12): at most 0.3 s for the whole training set with alignment and every choice
 the held-out criterion makes. The classic ProMP (align=False, which still chooses its
-shrinkage) and movement_primitives 0.9.1's ``ProMP.imitate`` (no alignment, no shrinkage) are
-timed in the same run for reference. The trace ratios are printed as fitted and without
+shrinkage) is timed in alternation with it, movement_primitives 0.9.1's ``ProMP.imitate`` (no
+alignment, no shrinkage) after them, in the same run, for reference: the classic fit shares
+the criterion and the final moments with the aligned one, so the peer is the reference that
+work on those does not move. The trace ratios are printed as fitted and without
 shrinkage: the classic ProMP is shrunk further, towards a target whose weight-space trace is
 larger, so the first ratio is smaller than the second.
 """
@@ -17,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).parent))
-from _timing import NOISE_NOTE, median_seconds  # noqa: E402
+from _timing import NOISE_NOTE, interleaved_ratio, median_seconds  # noqa: E402
 
 from phasemp.datasets import reaching  # noqa: E402
 from phasemp.learning import ProMP  # noqa: E402
@@ -33,14 +35,14 @@ def main() -> None:
             ProMP().fit(demos, align=align)
 
     warnings.simplefilter("ignore")
-    aligned = median_seconds(lambda: fit(True), repeats=7)
-    classic = median_seconds(lambda: fit(False), repeats=7)
+    aligned, classic, ratio = interleaved_ratio(lambda: fit(True), lambda: fit(False), 9)
     print(f"# bench_fit: {NOISE_NOTE}")
     print(
         f"fit with alignment, {n_demos} demos in {len(classes)} classes: {aligned * 1e3:8.1f} ms"
         f"   (target <= 300 ms)"
     )
     print(f"fit without alignment (classic ProMP):            {classic * 1e3:8.1f} ms")
+    print(f"ratio aligned / classic (timed in alternation):   {ratio:8.2f}")
     try:
         from movement_primitives.promp import ProMP as PeerProMP
     except ImportError:

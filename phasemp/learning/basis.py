@@ -108,7 +108,12 @@ class GaussianBasis:
         # Shift each row's exponent by that of its nearest centre (its largest): the ratios are
         # unchanged and nothing underflows, however far outside [0, 1] the phase lies.
         nearest = np.rint(np.clip(x, 0.0, 1.0) * (self.n_basis - 1)) / (self.n_basis - 1)
-        b = np.exp((((x - nearest) ** 2)[:, None] - d * d) * (0.5 / h2))
+        # In place, the same operations in the same order as the formulas in the comments: no
+        # temporaries of (n_phase, n_basis) (the alignment calls this on 10^5 phases and more).
+        b = d * d
+        np.subtract(((x - nearest) ** 2)[:, None], b, out=b)
+        b *= 0.5 / h2
+        np.exp(b, out=b)  # b = exp(((x - nearest)^2 - d^2) / (2 h^2))
         # Row sums as products with ones: a matrix product sums a short axis faster.
         ones = np.ones(self.n_basis)
         inv = 1.0 / (b @ ones)
@@ -117,9 +122,12 @@ class GaussianBasis:
             return (phi,)
         # b' = -b d / h^2, b'' = b (d^2 / h^4 - 1 / h^2); with the sums S0, S1, S2 of b, b', b'':
         # phi' = (b' - phi S1) / S0 and phi'' = (b'' - 2 phi' S1 - phi S2) / S0.
-        db = b * d * (-1.0 / h2)
+        db = b * d
+        db *= -1.0 / h2
         s1 = (db @ ones)[:, None]
-        dphi = (db - phi * s1) * inv[:, None]
+        dphi = phi * s1
+        np.subtract(db, dphi, out=dphi)
+        dphi *= inv[:, None]
         if max_derivative == 1:
             return phi, dphi
         ddb = b * (d * d / h2**2 - 1.0 / h2)

@@ -114,13 +114,14 @@ class PaddedDemonstrations:
         flat_t = (self.t - t0 + offset).ravel()
         idx = np.searchsorted(flat_t, (tc - t0 + offset).ravel(), side="right") - 1
         rows = np.repeat(np.arange(n), tq.shape[1])
-        lo = np.clip(idx - rows * n_max, 0, self.counts[rows] - 2)
-        ta = self.t[rows, lo]
-        tb = self.t[rows, lo + 1]
+        # Each query's earlier sample as an index into the flattened samples (one gather each).
+        lo = np.clip(idx - rows * n_max, 0, self.counts[rows] - 2) + rows * n_max
+        t_flat = self.t.ravel()
+        ta, tb = t_flat[lo], t_flat[lo + 1]
         frac = ((tc.ravel() - ta) / (tb - ta))[:, None]
         values, velocities = (
-            ((1.0 - frac) * v[rows, lo] + frac * v[rows, lo + 1]).reshape(n, tq.shape[1], -1)
-            for v in (self.y, self.ydot)
+            ((1.0 - frac) * v[lo] + frac * v[lo + 1]).reshape(n, tq.shape[1], -1)
+            for v in (self.y.reshape(n * n_max, -1), self.ydot.reshape(n * n_max, -1))
         )
         return values, velocities * inside[..., None]
 
@@ -204,6 +205,8 @@ def fit_weights(
     PhiT = np.swapaxes(Phi, 1, 2)
     A = (PhiT @ Phi) * inv_n + ridge * np.eye(basis.n_basis)
     W = np.linalg.solve(A, (PhiT @ batch.y) * inv_n)
-    residual = (batch.y - Phi @ W) * m
+    residual = Phi @ W
+    np.subtract(batch.y, residual, out=residual)
+    residual *= m
     cost = (residual**2).sum(axis=(1, 2)) / batch.counts
     return WeightFit(W, residual, cost, Phi, A)

@@ -97,3 +97,28 @@ def test_the_factor_of_a_singular_covariance_reproduces_it():
     cov = v.T @ v
     L = covariance_factor(cov)
     np.testing.assert_allclose(L @ L.T, cov, atol=1e-12)
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="open defect, reported with issue 12's speed work: trajectory_target factors each "
+    "phase's covariance by its eigenvectors, whose sign and order are arbitrary where its "
+    "eigenvalues are (nearly) equal, and correlates those columns along the movement; the "
+    "symmetric square root would be unique, but it changes fitted choices (on bench_alignment's "
+    "7-DoF set with shape='auto' the classic ProMP then wins), so the fix awaits a decision",
+)
+def test_the_trajectory_target_does_not_depend_on_rounding_where_dimensions_spread_alike():
+    rng = np.random.default_rng(9)
+    basis = GaussianBasis()
+    # Every (u, v) with its quarter turns (-v, u), (-u, -v), (v, -u): at every phase the two
+    # dimensions spread alike and are uncorrelated, so each phase's covariance is c I.
+    pairs = rng.normal(size=(3, 2, basis.n_basis))
+    W = np.array([np.r_[x, y] for u, v in pairs for x, y in ((u, v), (-v, u), (-u, -v), (v, -u))])
+    S = W.T @ W / (len(W) - 1)
+    E = rng.normal(size=S.shape)
+    S_rounded = S + 1e-14 * np.abs(S).max() * (E + E.T)  # a change at the level of rounding
+    T = trajectory_target(S, len(W), basis.features(PHASE_GRID), PHASE_GRID, 0.15, 2, 1e-12)
+    T_rounded = trajectory_target(
+        S_rounded, len(W), basis.features(PHASE_GRID), PHASE_GRID, 0.15, 2, 1e-12
+    )
+    np.testing.assert_allclose(T_rounded, T, rtol=0, atol=1e-9 * np.abs(T).max())

@@ -22,10 +22,9 @@ from phasemp.learning.alignment_state import classic_state
 from phasemp.learning.basis import GaussianBasis
 from phasemp.learning.covariance import ledoit_wolf_intensity, shrinkage_path
 from phasemp.learning.held_out import HeldOutCriterion
-from phasemp.learning.phase import BetaPhase, LinearPhase
+from phasemp.learning.phase import BetaPhase, LinearPhase, profile_phases
 from phasemp.learning.regression import PaddedDemonstrations, fit_weights
 from phasemp.learning.selection import Selection, score_candidate, shrinkage_options
-from phasemp.learning.window_fit import window_phase
 
 __all__ = ["N_BASIS_CANDIDATES", "FitOutcome", "basis_candidates", "fit_arrays"]
 
@@ -142,7 +141,7 @@ def _moments(
     selection: Selection | None,
 ) -> FitOutcome:
     """Weights, their moments and the noise under the chosen profiles."""
-    phase = _phases(batch, profiles)
+    phase = profile_phases(profiles, batch.t)  # padding repeats the last time and phase
     wf = fit_weights(batch, phase, basis, settings.ridge)
     W = wf.flat_weights()
     n, p = W.shape
@@ -186,15 +185,3 @@ def _shrinkage(
     if setting == "auto":
         return (1.0 if selection is None or len(W) < 3 else selection.best.shrinkage), "trajectory"
     return float(setting), "trajectory"
-
-
-def _phases(batch: PaddedDemonstrations, profiles: tuple[BetaPhase, ...]) -> np.ndarray:
-    """Every sample's phase under its demonstration's profile, shape (n_demos, n_max).
-
-    :meth:`BetaPhase.phase` of every row at once (the padding repeats the last time, so its
-    phase repeats the last phase).
-    """
-    a, b, onset, duration = (
-        np.array([getattr(p, name) for p in profiles]) for name in ("a", "b", "delta1", "duration")
-    )
-    return window_phase(batch.t, a, b, onset, duration)[0]

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -10,7 +11,7 @@ from scipy import special
 
 from phasemp.errors import InvalidParameterError
 
-__all__ = ["BetaPhase", "LinearPhase", "beta_cdf", "beta_pdf"]
+__all__ = ["BetaPhase", "LinearPhase", "beta_cdf", "beta_pdf", "profile_phases"]
 
 # Inside this margin of s = 0 or 1 the beta density is evaluated at the margin: for a < 1 or b < 1
 # it is infinite at the ends and the derivatives would not be finite.
@@ -242,3 +243,28 @@ def LinearPhase(t_start: float, t_end: float, t_ref: float | None = None) -> Bet
     """
     ref = float(t_end - t_start) if t_ref is None else float(t_ref)
     return BetaPhase(1.0, 1.0, float(t_start), float(t_end) - ref, ref)
+
+
+def profile_phases(profiles: Sequence[BetaPhase], t: ArrayLike) -> np.ndarray:
+    """Every profile's :meth:`BetaPhase.phase`, all at once (the same arithmetic).
+
+    One call per shape (a set's profiles share one), so each row is computed as its profile
+    computes it.
+
+    Args:
+        profiles: k phase profiles (of any shapes).
+        t: Times, shape (n_steps,) shared by all, or (k, n_steps) one row each, in [s].
+
+    Returns:
+        Phases, shape (k, n_steps), in [0, 1].
+    """
+    a, b, delta1, duration = (
+        np.array([getattr(p, name) for p in profiles]) for name in ("a", "b", "delta1", "duration")
+    )
+    s = np.clip((np.asarray(t, dtype=float) - delta1[:, None]) / duration[:, None], 0.0, 1.0)
+    shapes, which = np.unique(np.stack([a, b], axis=1), axis=0, return_inverse=True)
+    out = np.empty(s.shape)
+    for k, (a_k, b_k) in enumerate(shapes):
+        rows = which.ravel() == k
+        out[rows] = beta_cdf(a_k, b_k, s[rows])
+    return out

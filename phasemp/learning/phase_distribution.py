@@ -11,7 +11,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from phasemp.errors import InvalidParameterError
-from phasemp.learning.phase import BetaPhase
+from phasemp.learning.phase import BetaPhase, profile_phases
 
 __all__ = ["PhaseDistribution", "PhaseQuadrature"]
 
@@ -76,7 +76,7 @@ class PhaseDistribution:
         t_hi = 1.25 * latest if t_max is None else float(t_max)
         t_lo = min(0.0, min(p.delta1 for p in profiles))
         t_grid = np.linspace(t_lo, t_hi, n_grid)
-        phases = np.array([p.phase(t_grid) for p in profiles])
+        phases = profile_phases(profiles, t_grid)  # (n_profiles, n_grid)
         std = phases.std(axis=0, ddof=1) if len(profiles) > 1 else np.zeros(n_grid)
         return cls(t_grid, phases.mean(axis=0), np.maximum(std, min_std))
 

@@ -3,6 +3,7 @@ import pytest
 
 from phasemp.errors import InvalidParameterError
 from phasemp.learning import BetaPhase, LinearPhase
+from phasemp.learning.phase import profile_phases
 
 SHAPES = [(2.0, 2.0), (2.0, 1.0), (1.0, 1.0), (3.0, 1.5), (0.7, 2.5)]
 
@@ -67,3 +68,17 @@ def test_bad_profiles_raise(kwargs):
 def test_time_of_phase_rejects_phases_outside_the_unit_interval():
     with pytest.raises(InvalidParameterError, match=r"in \[0, 1\]"):
         BetaPhase().time_of_phase([0.5, 1.2])
+
+
+@pytest.mark.parametrize("per_row", [False, True])
+def test_profile_phases_are_each_profiles_phases_exactly(per_row):
+    rng = np.random.default_rng(21)
+    shapes = [(2.0, 2.0), (1.5, 1.5), (1.0, 1.0), (2.0, 1.0), (2.7, 1.3)]
+    profiles = [
+        BetaPhase(*shapes[i % len(shapes)], rng.uniform(-0.3, 0.3), rng.uniform(-0.2, 0.2), 1.1)
+        for i in range(12)
+    ]
+    t = rng.uniform(-0.5, 2.0, (12, 40)) if per_row else np.linspace(-0.5, 2.0, 40)
+    rows = np.broadcast_to(t, (12, 40))
+    expected = np.array([p.phase(row) for p, row in zip(profiles, rows, strict=True)])
+    np.testing.assert_array_equal(profile_phases(profiles, t), expected)

@@ -66,8 +66,9 @@ class Linearisation:
 class _Point:
     """What the objective computes at one state, each part at most once.
 
-    The phases and their derivatives, the features and their phase derivatives (one pass), the
-    weight fit; the phase-domain curves when first asked.
+    The phases' derivatives, the features and their phase derivatives (one pass), the weight
+    fit; the resampled demonstrations with their velocities and the phase-domain curves when
+    first asked. Shared by every caller that asks for the state, so read-only.
     """
 
     def __init__(self, objective: AlignmentObjective, state: AlignmentState) -> None:
@@ -82,11 +83,16 @@ class _Point:
         self.u = objective.grid_u(state)
         self.grid_times = state.onset[:, None] + (state.end - state.onset)[:, None] * self.u
         self._objective = objective
+        for array in (self.dp_on, self.dp_end, self.dPhi, *vars(self.fit).values()):
+            array.flags.writeable = False
 
     @cached_property
     def resampled(self) -> tuple[np.ndarray, np.ndarray]:
         """Demonstrations and velocities at the grid's times, each (n_demos, n_grid, n_dims)."""
-        return self._objective.batch.resample(self.grid_times)
+        out = self._objective.batch.resample(self.grid_times)
+        for array in out:
+            array.flags.writeable = False
+        return out
 
     @cached_property
     def curves(self) -> np.ndarray:
@@ -96,7 +102,9 @@ class _Point:
             curves = objective.Phi_grid @ self.fit.W
         else:
             curves = self.resampled[0]
-        return objective.centred(curves)
+        curves = objective.centred(curves)
+        curves.flags.writeable = False
+        return curves
 
 
 class AlignmentObjective:

@@ -137,13 +137,21 @@ class AlignmentObjective:
         self._points: OrderedDict[bytes, _Point] = OrderedDict()
 
     def grid_u(self, state: AlignmentState) -> np.ndarray:
-        """Normalised times of the phase grid, ``I^-1_{a,b}(grid)``, shape (n_demos, n_grid)."""
+        """Normalised times of the phase grid, ``I^-1_{a,b}(grid)``, shape (n_demos, n_grid).
+
+        Read-only (a broadcast view when every demonstration has one shape, as in a fit).
+        """
         rows = []
-        for a, b in zip(state.a, state.b, strict=True):
+        one_shape = bool(np.all(state.a == state.a[0]) and np.all(state.b == state.b[0]))
+        shapes = (state.a[:1], state.b[:1]) if one_shape else (state.a, state.b)
+        for a, b in zip(*shapes, strict=True):
             key = (float(a), float(b))
             if key not in self._u_cache:
                 self._u_cache[key] = special.betaincinv(a, b, self.grid)
+                self._u_cache[key].flags.writeable = False
             rows.append(self._u_cache[key])
+        if one_shape:
+            return np.broadcast_to(rows[0], (len(state.a), len(self.grid)))
         return np.array(rows)
 
     def _point(self, state: AlignmentState) -> _Point:

@@ -26,6 +26,11 @@ from phasemp.learning.window_fit import window_phase
 
 __all__ = ["AlignmentObjective", "Evaluation", "Linearisation"]
 
+# Demonstrations per block of the fit term's Jacobian: a block's arrays stay in cache (over
+# 1000 reaching demonstrations at once, arrays of 11 MB made it 1.75 times slower per
+# demonstration than over 100). Each demonstration's rows are computed as over the whole set.
+_BLOCK = 128
+
 
 @dataclass
 class Evaluation:
@@ -181,6 +186,33 @@ class AlignmentObjective:
         point = self._point(state)
         return Evaluation(point.fit.cost, point.curves)
 
+    def _fit_jacobian(
+        self, point: _Point, rows: slice
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The fit term's Jacobian of some demonstrations, and their weights' derivatives.
+
+        Returns:
+            J_fit of the rows, shape (k, n_max * n_dims, 2), and dW/d onset and dW/d end,
+            each shape (k, n_basis, n_dims).
+        """
+        batch, wf = self.batch, point.fit
+        W, A, Phi, residual = wf.W[rows], wf.A[rows], wf.Phi[rows], wf.residual[rows]
+        counts, mask = batch.counts[rows], batch.mask[rows][..., None]
+        inv_n = (1.0 / counts)[:, None, None]
+        scale_fit = np.sqrt(self.fit_weight / counts)[:, None, None]
+        PhiT = np.swapaxes(Phi, 1, 2)
+        fit_cols, dW_cols = [], []
+        for dp in (point.dp_on[rows], point.dp_end[rows]):
+            dPhi_k = point.dPhi[rows] * dp[..., None]
+            dPhiW = dPhi_k @ W
+            # Derivative of the ridge solution W = A^-1 Phi^T y / n.
+            rhs = (np.swapaxes(dPhi_k, 1, 2) @ residual - PhiT @ dPhiW) * inv_n
+            dW = np.linalg.solve(A, rhs)
+            dR = -(dPhiW + Phi @ dW) * mask
+            fit_cols.append((dR * scale_fit).reshape(len(W), -1))
+            dW_cols.append(dW)
+        return np.stack(fit_cols, axis=2), dW_cols[0], dW_cols[1]
+
     def linearise(self, state: AlignmentState, distance: bool = True) -> Linearisation:
         """Residuals and analytic Jacobians with respect to (onset, end) of each demonstration.
 
@@ -189,22 +221,14 @@ class AlignmentObjective:
         batch, point = self.batch, self._point(state)
         wf = point.fit
         n = wf.W.shape[0]
-        inv_n = (1.0 / batch.counts)[:, None, None]
-        PhiT = np.swapaxes(wf.Phi, 1, 2)
-        scale_fit = np.sqrt(self.fit_weight / batch.counts)[:, None, None]
         scale_dist = 1.0 / np.sqrt(len(self.grid))
-        fit_cols, dW_cols = [], []
-        for dp in (point.dp_on, point.dp_end):
-            dPhi_k = point.dPhi * dp[..., None]
-            dPhiW = dPhi_k @ wf.W
-            # Derivative of the ridge solution W = A^-1 Phi^T y / n.
-            rhs = (np.swapaxes(dPhi_k, 1, 2) @ wf.residual - PhiT @ dPhiW) * inv_n
-            dW = np.linalg.solve(wf.A, rhs)
-            dR = -(dPhiW + wf.Phi @ dW) * batch.mask[..., None]
-            fit_cols.append((dR * scale_fit).reshape(n, -1))
-            dW_cols.append(dW)
+        J_fit = np.empty((n, wf.residual[0].size, 2))
+        dW_cols = [np.empty_like(wf.W), np.empty_like(wf.W)]
+        for start in range(0, n, _BLOCK):
+            rows = slice(start, start + _BLOCK)
+            J_fit[rows], dW_cols[0][rows], dW_cols[1][rows] = self._fit_jacobian(point, rows)
+        scale_fit = np.sqrt(self.fit_weight / batch.counts)[:, None, None]
         r_fit = (wf.residual * scale_fit).reshape(n, -1)
-        J_fit = np.stack(fit_cols, axis=2)
         if not distance:
             empty = np.zeros((n, 0))
             return Linearisation(

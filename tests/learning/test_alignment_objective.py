@@ -93,3 +93,21 @@ def test_evaluation_and_linearisation_agree_on_a_state(problem):
     np.testing.assert_array_equal(lin.evaluation.curves, evaluation.curves)
     np.testing.assert_array_equal(lin.evaluation.fit_cost, evaluation.fit_cost)
     assert isinstance(state, AlignmentState)
+
+
+def test_a_set_of_many_demonstrations_has_the_jacobians_of_its_parts(reaching_like):
+    # More demonstrations than one block of the fit Jacobian: every row where it belongs.
+    demos = reaching_like(np.random.default_rng(12), 150, rests=(0.0, 0.2))
+    whole, part = (
+        PaddedDemonstrations.from_arrays([d.t for d in ds], [d.y for d in ds])
+        for ds in (demos, demos[140:])
+    )
+    state = classic_state(whole)
+    state.a[:], state.b[:] = 2.0, 2.0
+    lin = _objective(whole, "mp").linearise(state)
+    part_state = AlignmentState(*(x[140:] for x in (state.a, state.b, state.onset, state.end)))
+    part_lin = _objective(part, "mp").linearise(part_state)
+    width = part.t.shape[1] * 2  # the part's samples (its padding is shorter)
+    np.testing.assert_allclose(lin.J_fit[140:, :width], part_lin.J_fit, rtol=1e-10, atol=1e-14)
+    assert not lin.J_fit[140:, width:].any()
+    np.testing.assert_allclose(lin.J_dist[140:], part_lin.J_dist, rtol=1e-10, atol=1e-14)

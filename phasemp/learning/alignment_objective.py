@@ -1,19 +1,21 @@
 """The alignment objective of :mod:`phasemp.learning.alignment`, vectorised over demonstrations.
 
-Internal to :mod:`phasemp.learning`: a state holds every demonstration's profile (shape, onset
-and end times); the objective evaluates Eq. 7's distance and the fit residual of each
-demonstration, and linearises both with analytic derivatives.
+Internal to :mod:`phasemp.learning`: for a state (every demonstration's profile,
+:mod:`phasemp.learning.alignment_state`) the objective evaluates Eq. 7's distance and the fit
+residual of each demonstration, and linearises both with analytic derivatives.
 """
 
 from __future__ import annotations
 
+from collections import OrderedDict
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 from scipy import special
 
+from phasemp.learning.alignment_state import AlignmentState
 from phasemp.learning.basis import GaussianBasis
-from phasemp.learning.phase import BetaPhase
 from phasemp.learning.regression import (
     PaddedDemonstrations,
     WeightFit,
@@ -22,40 +24,12 @@ from phasemp.learning.regression import (
 )
 from phasemp.learning.window_fit import window_phase
 
-__all__ = [
-    "AlignmentObjective",
-    "AlignmentState",
-    "Evaluation",
-    "Linearisation",
-    "WindowBounds",
-    "classic_state",
-    "detected_state",
-]
+__all__ = ["AlignmentObjective", "Evaluation", "Linearisation"]
 
-
-@dataclass
-class AlignmentState:
-    """Per-demonstration profile parameters: shape (a, b), onset and end times in [s]."""
-
-    a: np.ndarray
-    b: np.ndarray
-    onset: np.ndarray
-    end: np.ndarray
-
-    def copy(self) -> AlignmentState:
-        """An independent copy."""
-        return AlignmentState(self.a.copy(), self.b.copy(), self.onset.copy(), self.end.copy())
-
-    def profiles(self) -> tuple[tuple[BetaPhase, ...], float]:
-        """The profiles, expressed against ``t_ref`` = the mean end time, and ``t_ref``."""
-        t_ref = float(self.end.mean())
-        return (
-            tuple(
-                BetaPhase(a, b, on, en - t_ref, t_ref)
-                for a, b, on, en in zip(self.a, self.b, self.onset, self.end, strict=True)
-            ),
-            t_ref,
-        )
+# Demonstrations per block of the fit term's Jacobian: a block's arrays stay in cache (over
+# 1000 reaching demonstrations at once, arrays of 11 MB made it 1.75 times slower per
+# demonstration than over 100). Each demonstration's rows are computed as over the whole set.
+_BLOCK = 128
 
 
 @dataclass
@@ -94,8 +68,60 @@ class Linearisation:
     J_fit: np.ndarray  # (n_demos, n_max * n_dims, 2)
 
 
+class _Point:
+    """What the objective computes at one state, each part at most once.
+
+    The phases' derivatives, the features and their phase derivatives (one pass), the weight
+    fit; the resampled demonstrations with their velocities and the phase-domain curves when
+    first asked. Shared by every caller that asks for the state, so read-only.
+    """
+
+    def __init__(self, objective: AlignmentObjective, state: AlignmentState) -> None:
+        batch = objective.batch
+        phase, d_on, d_dur = window_phase(
+            batch.t, state.a, state.b, state.onset, state.end - state.onset
+        )
+        # With the end held, moving the onset changes the duration too: d/d_on - d/d_dur.
+        self.dp_on, self.dp_end = (d_on - d_dur) * batch.mask, d_dur * batch.mask
+        Phi, self.dPhi = batch_features(objective.basis, phase, batch.mask, max_derivative=1)
+        self.fit = fit_weights(batch, phase, objective.basis, objective.ridge, Phi)
+        self.u = objective.grid_u(state)
+        self.grid_times = state.onset[:, None] + (state.end - state.onset)[:, None] * self.u
+        self._objective = objective
+        for array in (self.dp_on, self.dp_end, self.dPhi, *vars(self.fit).values()):
+            array.flags.writeable = False
+
+    @cached_property
+    def resampled(self) -> tuple[np.ndarray, np.ndarray]:
+        """Demonstrations and velocities at the grid's times, each (n_demos, n_grid, n_dims)."""
+        out = self._objective.batch.resample(self.grid_times)
+        for array in out:
+            array.flags.writeable = False
+        return out
+
+    @cached_property
+    def curves(self) -> np.ndarray:
+        """The demonstrations in the phase domain, shape (n_demos, n_grid, n_dims)."""
+        objective = self._objective
+        if objective.variant == "mp":
+            curves = objective.Phi_grid @ self.fit.W
+        else:
+            curves = self.resampled[0]
+        curves = objective.centred(curves)
+        curves.flags.writeable = False
+        return curves
+
+
 class AlignmentObjective:
-    """The alignment objective and its Jacobian, vectorised over demonstrations."""
+    """The alignment objective and its Jacobian, vectorised over demonstrations.
+
+    The iteration asks for the same state more than once (a trial step's evaluation, then its
+    linearisation once accepted; the start of every loop; the final report): the objective
+    keeps what it computed at its last few states, keyed by the states' values (on one
+    reaching class, 58 weight fits of 25 distinct states before).
+    """
+
+    _MEMORY = 3  # states remembered: the current one, a trial, and one more
 
     def __init__(
         self,
@@ -113,44 +139,43 @@ class AlignmentObjective:
         self.grid = np.linspace(0.0, 1.0, n_grid)
         self.Phi_grid = basis.features(self.grid)
         self._u_cache: dict[tuple[float, float], np.ndarray] = {}
+        self._points: OrderedDict[bytes, _Point] = OrderedDict()
 
-    def _grid_u(self, state: AlignmentState) -> np.ndarray:
-        """Normalised times of the phase grid, ``I^-1_{a,b}(grid)``, shape (n_demos, n_grid)."""
+    def grid_u(self, state: AlignmentState) -> np.ndarray:
+        """Normalised times of the phase grid, ``I^-1_{a,b}(grid)``, shape (n_demos, n_grid).
+
+        Read-only (a broadcast view when every demonstration has one shape, as in a fit).
+        """
         rows = []
-        for a, b in zip(state.a, state.b, strict=True):
+        one_shape = bool(np.all(state.a == state.a[0]) and np.all(state.b == state.b[0]))
+        shapes = (state.a[:1], state.b[:1]) if one_shape else (state.a, state.b)
+        for a, b in zip(*shapes, strict=True):
             key = (float(a), float(b))
             if key not in self._u_cache:
                 self._u_cache[key] = special.betaincinv(a, b, self.grid)
+                self._u_cache[key].flags.writeable = False
             rows.append(self._u_cache[key])
+        if one_shape:
+            return np.broadcast_to(rows[0], (len(state.a), len(self.grid)))
         return np.array(rows)
 
-    def sample_phase(self, state: AlignmentState, grad: bool) -> tuple[np.ndarray, ...]:
-        """Phase of every sample, and its derivatives with respect to (onset, end)."""
-        phase, d_on, d_dur = window_phase(
-            self.batch.t, state.a, state.b, state.onset, state.end - state.onset
-        )
-        if not grad:
-            return (phase,)
-        # With the end held, moving the onset changes the duration too: d/d_on - d/d_dur.
-        mask = self.batch.mask
-        return phase, (d_on - d_dur) * mask, d_dur * mask
+    def _point(self, state: AlignmentState) -> _Point:
+        """The computations at a state, remembered for the last few states."""
+        key = b"".join(x.tobytes() for x in (state.a, state.b, state.onset, state.end))
+        point = self._points.get(key)
+        if point is None:
+            point = self._points[key] = _Point(self, state)
+            if len(self._points) > self._MEMORY:
+                self._points.popitem(last=False)
+        else:
+            self._points.move_to_end(key)
+        return point
 
     def fit(self, state: AlignmentState) -> WeightFit:
         """Ridge weight fit of every demonstration under the state's profiles."""
-        (phase,) = self.sample_phase(state, grad=False)
-        return fit_weights(self.batch, phase, self.basis, self.ridge)
+        return self._point(state).fit
 
-    def _grid_times(self, state: AlignmentState, u: np.ndarray) -> np.ndarray:
-        return state.onset[:, None] + (state.end - state.onset)[:, None] * u
-
-    def _curves(self, state: AlignmentState, wf: WeightFit, u: np.ndarray) -> np.ndarray:
-        if self.variant == "mp":
-            curves = self.Phi_grid @ wf.W
-        else:
-            curves = self.batch.resample(self._grid_times(state, u))
-        return self._centred(curves)
-
-    def _centred(self, curves: np.ndarray) -> np.ndarray:
+    def centred(self, curves: np.ndarray) -> np.ndarray:
         """Curves (n_demos, n_grid, n_dims) less their mean over phase, if offsets are ignored."""
         if not self.ignore_offsets:
             return curves
@@ -158,49 +183,65 @@ class AlignmentObjective:
 
     def evaluate(self, state: AlignmentState) -> Evaluation:
         """Fit residuals and phase-domain curves of a state."""
-        wf = self.fit(state)
-        return Evaluation(wf.cost, self._curves(state, wf, self._grid_u(state)))
+        point = self._point(state)
+        return Evaluation(point.fit.cost, point.curves)
+
+    def _fit_jacobian(
+        self, point: _Point, rows: slice
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The fit term's Jacobian of some demonstrations, and their weights' derivatives.
+
+        Returns:
+            J_fit of the rows, shape (k, n_max * n_dims, 2), and dW/d onset and dW/d end,
+            each shape (k, n_basis, n_dims).
+        """
+        batch, wf = self.batch, point.fit
+        W, A, Phi, residual = wf.W[rows], wf.A[rows], wf.Phi[rows], wf.residual[rows]
+        counts, mask = batch.counts[rows], batch.mask[rows][..., None]
+        inv_n = (1.0 / counts)[:, None, None]
+        scale_fit = np.sqrt(self.fit_weight / counts)[:, None, None]
+        PhiT = np.swapaxes(Phi, 1, 2)
+        fit_cols, dW_cols = [], []
+        for dp in (point.dp_on[rows], point.dp_end[rows]):
+            dPhi_k = point.dPhi[rows] * dp[..., None]
+            dPhiW = dPhi_k @ W
+            # Derivative of the ridge solution W = A^-1 Phi^T y / n.
+            rhs = (np.swapaxes(dPhi_k, 1, 2) @ residual - PhiT @ dPhiW) * inv_n
+            dW = np.linalg.solve(A, rhs)
+            dR = -(dPhiW + Phi @ dW) * mask
+            fit_cols.append((dR * scale_fit).reshape(len(W), -1))
+            dW_cols.append(dW)
+        return np.stack(fit_cols, axis=2), dW_cols[0], dW_cols[1]
 
     def linearise(self, state: AlignmentState, distance: bool = True) -> Linearisation:
         """Residuals and analytic Jacobians with respect to (onset, end) of each demonstration.
 
         With ``distance=False`` only the fit term's are computed (the distance's are empty).
         """
-        batch = self.batch
-        phase, dp_on, dp_end = self.sample_phase(state, grad=True)
-        n, n_max = phase.shape
-        Phi0, dPhi = batch_features(self.basis, phase, batch.mask, max_derivative=1)
-        wf = fit_weights(batch, phase, self.basis, self.ridge, Phi0)
-        inv_n = (1.0 / batch.counts)[:, None, None]
-        PhiT = np.swapaxes(wf.Phi, 1, 2)
-        scale_fit = np.sqrt(self.fit_weight / batch.counts)[:, None, None]
+        batch, point = self.batch, self._point(state)
+        wf = point.fit
+        n = wf.W.shape[0]
         scale_dist = 1.0 / np.sqrt(len(self.grid))
-        fit_cols, dW_cols = [], []
-        for dp in (dp_on, dp_end):
-            dPhi_k = dPhi * dp[..., None]
-            dPhiW = dPhi_k @ wf.W
-            # Derivative of the ridge solution W = A^-1 Phi^T y / n.
-            rhs = (np.swapaxes(dPhi_k, 1, 2) @ wf.residual - PhiT @ dPhiW) * inv_n
-            dW = np.linalg.solve(wf.A, rhs)
-            dR = -(dPhiW + wf.Phi @ dW) * batch.mask[..., None]
-            fit_cols.append((dR * scale_fit).reshape(n, -1))
-            dW_cols.append(dW)
+        J_fit = np.empty((n, wf.residual[0].size, 2))
+        dW_cols = [np.empty_like(wf.W), np.empty_like(wf.W)]
+        for start in range(0, n, _BLOCK):
+            rows = slice(start, start + _BLOCK)
+            J_fit[rows], dW_cols[0][rows], dW_cols[1][rows] = self._fit_jacobian(point, rows)
+        scale_fit = np.sqrt(self.fit_weight / batch.counts)[:, None, None]
         r_fit = (wf.residual * scale_fit).reshape(n, -1)
-        J_fit = np.stack(fit_cols, axis=2)
         if not distance:
             empty = np.zeros((n, 0))
             return Linearisation(
                 Evaluation(wf.cost, empty[..., None]), empty, empty[..., None], r_fit, J_fit
             )
-        u = self._grid_u(state)
-        curves = self._curves(state, wf, u)
+        curves, u = point.curves, point.u
         if self.variant == "mp":
             dist_cols = [self.Phi_grid @ dW for dW in dW_cols]
         else:
             # Eq. 7's derivative: the demonstration's velocity at the warped times.
-            vel = batch.resample(self._grid_times(state, u), derivative=True)
+            vel = point.resampled[1]
             dist_cols = [vel * (1.0 - u)[..., None], vel * u[..., None]]
-        dist_cols = [self._centred(col).reshape(n, -1) for col in dist_cols]
+        dist_cols = [self.centred(col).reshape(n, -1) for col in dist_cols]
         evaluation = Evaluation(wf.cost, curves)
         return Linearisation(
             evaluation,
@@ -209,58 +250,3 @@ class AlignmentObjective:
             r_fit,
             J_fit,
         )
-
-
-class WindowBounds:
-    """Box bounds on (onset, end) and a floor on the duration, per demonstration."""
-
-    def __init__(self, batch: PaddedDemonstrations, min_duration: float) -> None:
-        t0, t1 = batch.t_first, batch.t_last
-        rec = t1 - t0
-        self.floor = min_duration * rec
-        self.on_lo, self.on_hi = t0 - 0.5 * rec, t1 - self.floor
-        self.end_lo, self.end_hi = t0 + self.floor, t1 + 0.5 * rec
-
-    def project(self, state: AlignmentState, step: np.ndarray) -> AlignmentState:
-        """The state moved by ``step`` (n_demos, 2), projected onto the bounds."""
-        onset = np.clip(state.onset + step[:, 0], self.on_lo, self.on_hi)
-        end = np.clip(state.end + step[:, 1], self.end_lo, self.end_hi)
-        short = end - onset < self.floor
-        mid = 0.5 * (onset + end)
-        onset = np.where(short, mid - 0.5 * self.floor, onset)
-        end = np.where(short, mid + 0.5 * self.floor, end)
-        return AlignmentState(state.a.copy(), state.b.copy(), onset, end)
-
-
-def classic_state(batch: PaddedDemonstrations) -> AlignmentState:
-    """The classic normalisation: linear profiles over each whole recording."""
-    n = len(batch.counts)
-    return AlignmentState(np.ones(n), np.ones(n), batch.t_first.copy(), batch.t_last.copy())
-
-
-def detected_state(batch: PaddedDemonstrations, a: float, b: float, level: float) -> AlignmentState:
-    """Profiles placed where each recording's progress crosses ``level`` and ``1 - level``.
-
-    Progress is the path length travelled so far over the whole path length (dimensions scaled
-    by their range, speeds below twice the recording's tenth-percentile speed counted as rest, so
-    sensor noise during rest adds nothing). Under a profile of shape (a, b) it crosses those
-    levels near the normalised times ``I^-1_{a,b}(level)`` and ``I^-1_{a,b}(1 - level)``, which
-    fixes onset and duration. For rest-to-rest movements this starts the search near the
-    movement instead of at the recording's ends, where the flat tails of a sigmoid make a local
-    minimum.
-    """
-    span = batch.y.max(axis=1, keepdims=True) - batch.y.min(axis=1, keepdims=True)
-    step = np.linalg.norm(np.diff(batch.y / np.maximum(span, 1e-12), axis=1), axis=2)
-    step = np.where(batch.mask[:, 1:], step, np.nan)
-    floor = 2.0 * np.nanpercentile(step, 10, axis=1, keepdims=True)
-    step = np.nan_to_num(np.maximum(step - floor, 0.0))
-    path = np.concatenate([np.zeros((len(step), 1)), np.cumsum(step, axis=1)], axis=1)
-    progress = path / np.maximum(path[:, -1:], 1e-12)
-    rows = np.arange(len(batch.counts))
-    t_lo = batch.t[rows, np.argmax(progress >= level, axis=1)]
-    t_hi = batch.t[rows, np.argmax(progress >= 1.0 - level, axis=1)]
-    u_lo, u_hi = special.betaincinv(a, b, [level, 1.0 - level])
-    duration = np.maximum(t_hi - t_lo, 1e-6) / (u_hi - u_lo)
-    onset = t_lo - duration * u_lo
-    n = len(rows)
-    return AlignmentState(np.full(n, a), np.full(n, b), onset, onset + duration)

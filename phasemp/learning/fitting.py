@@ -17,12 +17,12 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from phasemp.learning.alignment import AlignmentSettings, align_batch
-from phasemp.learning.alignment_objective import classic_state
 from phasemp.learning.alignment_result import AlignmentResult
+from phasemp.learning.alignment_state import classic_state
 from phasemp.learning.basis import GaussianBasis
 from phasemp.learning.covariance import ledoit_wolf_intensity, shrinkage_path
 from phasemp.learning.held_out import HeldOutCriterion
-from phasemp.learning.phase import BetaPhase, LinearPhase
+from phasemp.learning.phase import BetaPhase, LinearPhase, profile_phases
 from phasemp.learning.regression import PaddedDemonstrations, fit_weights
 from phasemp.learning.selection import Selection, score_candidate, shrinkage_options
 
@@ -141,12 +141,7 @@ def _moments(
     selection: Selection | None,
 ) -> FitOutcome:
     """Weights, their moments and the noise under the chosen profiles."""
-    phase = np.array(
-        [
-            np.pad(p.phase(t), (0, batch.t.shape[1] - len(t)), mode="edge")
-            for p, t in zip(profiles, _times(batch), strict=True)
-        ]
-    )
+    phase = profile_phases(profiles, batch.t)  # padding repeats the last time and phase
     wf = fit_weights(batch, phase, basis, settings.ridge)
     W = wf.flat_weights()
     n, p = W.shape
@@ -190,7 +185,3 @@ def _shrinkage(
     if setting == "auto":
         return (1.0 if selection is None or len(W) < 3 else selection.best.shrinkage), "trajectory"
     return float(setting), "trajectory"
-
-
-def _times(batch: PaddedDemonstrations) -> list[np.ndarray]:
-    return [batch.t[i, : batch.counts[i]] for i in range(len(batch.counts))]

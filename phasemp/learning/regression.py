@@ -89,15 +89,18 @@ class PaddedDemonstrations:
         """Time of each demonstration's last sample, shape (n_demos,), in [s]."""
         return self.t[np.arange(len(self.counts)), self.counts - 1]
 
-    def resample(self, tq: np.ndarray, derivative: bool = False) -> np.ndarray:
-        """Linear interpolation of every demonstration at its own query times.
+    def resample(self, tq: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Linear interpolation of every demonstration, and of its velocity, at its own times.
+
+        Both from one search for the samples around each query (the alignment needs the
+        velocity at every point whose values it needs, once it accepts the point).
 
         Args:
             tq: Query times, shape (n_demos, n_query), in [s]; clamped to each recording.
-            derivative: Interpolate ``ydot`` instead of ``y``; zero outside the recording.
 
         Returns:
-            Values, shape (n_demos, n_query, n_dims).
+            Values of ``y`` and of ``ydot`` (zero outside the recording), each shape
+            (n_demos, n_query, n_dims).
         """
         n, n_max = self.t.shape
         t0, t1 = self.t_first[:, None], self.t_last[:, None]
@@ -111,16 +114,16 @@ class PaddedDemonstrations:
         flat_t = (self.t - t0 + offset).ravel()
         idx = np.searchsorted(flat_t, (tc - t0 + offset).ravel(), side="right") - 1
         rows = np.repeat(np.arange(n), tq.shape[1])
-        lo = np.clip(idx - rows * n_max, 0, self.counts[rows] - 2)
-        ta = self.t[rows, lo]
-        tb = self.t[rows, lo + 1]
+        # Each query's earlier sample as an index into the flattened samples (one gather each).
+        lo = np.clip(idx - rows * n_max, 0, self.counts[rows] - 2) + rows * n_max
+        t_flat = self.t.ravel()
+        ta, tb = t_flat[lo], t_flat[lo + 1]
         frac = ((tc.ravel() - ta) / (tb - ta))[:, None]
-        values = self.ydot if derivative else self.y
-        out = (1.0 - frac) * values[rows, lo] + frac * values[rows, lo + 1]
-        out = out.reshape(n, tq.shape[1], -1)
-        if derivative:
-            out = out * inside[..., None]
-        return out
+        values, velocities = (
+            ((1.0 - frac) * v[lo] + frac * v[lo + 1]).reshape(n, tq.shape[1], -1)
+            for v in (self.y.reshape(n * n_max, -1), self.ydot.reshape(n * n_max, -1))
+        )
+        return values, velocities * inside[..., None]
 
 
 @dataclass(frozen=True)
@@ -164,16 +167,16 @@ def batch_features(
     Returns:
         ``max_derivative + 1`` arrays of shape (n_demos, n_max, n_basis).
     """
-    out = [np.zeros((*phase.shape, basis.n_basis)) for _ in range(max_derivative + 1)]
     moving = mask & (phase > 0.0) & (phase < 1.0)
-    at_0, at_1 = mask & (phase == 0.0), mask & (phase == 1.0)
-    # One call: the moving samples' phases, then the two edges.
+    n_moving = int(np.count_nonzero(moving))
+    # One call: the moving samples' phases, then the two edges; a row of zeros for padding.
+    # Every sample then takes its row by index, in one pass (filling zeros and assigning
+    # through three masks took 40 % of this function on reaching's classes).
     values = basis.features_and_derivatives(np.r_[phase[moving], 0.0, 1.0], max_derivative)
-    for array, value in zip(out, values, strict=True):
-        array[moving] = value[:-2]
-        array[at_0] = value[-2]
-        array[at_1] = value[-1]
-    return tuple(out)
+    row = np.where(mask, np.where(phase >= 1.0, n_moving + 1, n_moving), n_moving + 2)
+    row[moving] = np.arange(n_moving)
+    zero = np.zeros((1, basis.n_basis))
+    return tuple(np.concatenate([value, zero])[row] for value in values)
 
 
 def fit_weights(
@@ -202,6 +205,8 @@ def fit_weights(
     PhiT = np.swapaxes(Phi, 1, 2)
     A = (PhiT @ Phi) * inv_n + ridge * np.eye(basis.n_basis)
     W = np.linalg.solve(A, (PhiT @ batch.y) * inv_n)
-    residual = (batch.y - Phi @ W) * m
+    residual = Phi @ W
+    np.subtract(batch.y, residual, out=residual)
+    residual *= m
     cost = (residual**2).sum(axis=(1, 2)) / batch.counts
     return WeightFit(W, residual, cost, Phi, A)

@@ -59,7 +59,8 @@ class ProMP:
         ridge: Ridge factor of the weight fit (added to ``Phi^T Phi / n_steps``, >= 0).
         min_duration: Floor on each aligned duration, as a fraction of its recording, (0, 1].
         ignore_offsets: Align the demonstrations up to a constant offset each.
-        max_iter: Most alignment iterations in all (every trial step of every shape, >= 0).
+        max_iter: Most alignment iterations in all (every trial step of every shape, >= 0);
+            None: 300 for each shape weighed (one, or six with ``shape="auto"``).
         min_phase_std: Floor on the deviation of p(phase | t), in units of phase (> 0).
         shrinkage: Shrinkage of ``cov_w`` towards smooth deviations with the demonstrations'
             spread at every phase (:func:`~phasemp.learning.covariance.trajectory_target`):
@@ -104,7 +105,7 @@ class ProMP:
         ridge: float = 1e-6,
         min_duration: float = 0.25,
         ignore_offsets: bool = True,
-        max_iter: int = 300,
+        max_iter: int | None = None,
         min_phase_std: float = 0.02,
         shrinkage: str | float = "auto",
         progress: bool = False,
@@ -130,7 +131,8 @@ class ProMP:
         self.n_basis, self.width = n_basis, float(width)
         self.shape, self.alignment, self.fit_weight = shape, alignment, fit_weight
         self.ridge, self.min_duration = float(ridge), min_duration
-        self.ignore_offsets, self.max_iter = bool(ignore_offsets), int(max_iter)
+        self.ignore_offsets = bool(ignore_offsets)
+        self.max_iter = None if max_iter is None else int(max_iter)
         self.min_phase_std, self.shrinkage = float(min_phase_std), shrinkage
         self.progress = bool(progress)
         self._factor: np.ndarray | None = None
@@ -558,7 +560,7 @@ class ProMP:
             "ridge": self.ridge,
             "min_duration": self.min_duration,
             "ignore_offsets": self.ignore_offsets,
-            "max_iter": self.max_iter,
+            "max_iter": -1 if self.max_iter is None else self.max_iter,  # -1: None
             "min_phase_std": self.min_phase_std,
             "shrinkage": self.shrinkage,
         }

@@ -184,7 +184,7 @@ def decode(a: Mapping[str, np.ndarray]) -> tuple[dict[str, Any], dict[str, Any]]
         "min_duration": raw["min_duration"],
         "ignore_offsets": bool(raw["ignore_offsets"]),
         "shrinkage": _shrinkage_setting(str(check_entry(a, "setting_shrinkage", "unicode", ()))),
-        "max_iter": int(raw["max_iter"]),
+        "max_iter": None if int(raw["max_iter"]) == -1 else int(raw["max_iter"]),
         "min_phase_std": raw["min_phase_std"],
     }
     basis = check_entry(a, "basis", "real", (2,), finite=True)

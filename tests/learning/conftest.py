@@ -126,6 +126,27 @@ def _time_scaled(rng: np.random.Generator, n_demos: int = 10) -> list[Demonstrat
     return demos
 
 
+def _arm_cut(rng: np.random.Generator, n_demos: int = 34, n_dims: int = 7) -> list[Demonstration]:
+    """Joint recordings cut out of a longer movement, never at rest at either end, in [rad].
+
+    A cubic path per joint travelled with a minimum-jerk progress of a skewed normalised time,
+    each recording (40-50 samples at 100 Hz) starting 5-25 % into a movement of 0.6-0.9 s;
+    0.03 rad of spatial variability, 1 mrad of noise (like the 7-DoF set of issue 12).
+    """
+    coefficients = rng.normal(0.0, 0.6, (4, n_dims))
+    demos = []
+    for _ in range(n_demos):
+        t = np.arange(int(rng.integers(40, 51))) / 100.0
+        duration = rng.uniform(0.6, 0.9)
+        s = np.clip((t + rng.uniform(0.05, 0.25) * duration) / duration, 0.0, 1.0)
+        s = s ** np.exp(rng.uniform(np.log(0.8), np.log(1.25)))
+        u = s**3 * (10.0 - 15.0 * s + 6.0 * s**2)
+        path = coefficients + rng.normal(0.0, 0.03, coefficients.shape)
+        y = np.stack([u**k for k in range(4)], axis=1) @ path
+        demos.append(Demonstration(t, y + 1e-3 * rng.normal(size=y.shape)))
+    return demos
+
+
 #: The sets issue 12 asks every property for: name -> (generator, settings of its ProMPs).
 SETS = {
     "asymmetric": (lambda rng: _reaching_like(rng), {}),
@@ -135,6 +156,7 @@ SETS = {
     "periodic_segments": (_periodic_segments, {}),
     "spatial_only": (_spatial_only, {}),
     "few_many_weights": (lambda rng: _reaching_like(rng, 4), {"n_basis": 12}),
+    "arm_cut": (_arm_cut, {}),
 }
 
 

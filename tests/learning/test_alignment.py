@@ -14,6 +14,7 @@ from phasemp.learning import (
     alignment_cost,
     held_out_log_likelihood,
 )
+from phasemp.learning.alignment import ITERATIONS_PER_SHAPE, SHAPE_CANDIDATES, iteration_cap
 
 
 def _arrays(demos):
@@ -48,6 +49,7 @@ SET_NAMES = [
     "periodic_segments",
     "spatial_only",
     "few_many_weights",
+    "arm_cut",
 ]
 
 
@@ -199,7 +201,15 @@ def test_max_iter_caps_the_total_number_of_iterations(demo_sets, max_iter, shape
 def test_without_a_cap_the_alignment_runs_to_convergence_within_the_default(demo_sets):
     demos, _ = demo_sets["asymmetric"]
     free = align_demonstrations(*_arrays(demos), GaussianBasis(), max_iter=10_000)
-    assert 0 < free.n_iter < ProMP().max_iter
+    assert 0 < free.n_iter < iteration_cap(ProMP().max_iter, 1)
+
+
+def test_by_default_every_shape_weighed_gets_the_iterations_of_one_shape():
+    assert iteration_cap(None, 1) == ITERATIONS_PER_SHAPE
+    assert iteration_cap(None, len(SHAPE_CANDIDATES)) == ITERATIONS_PER_SHAPE * len(
+        SHAPE_CANDIDATES
+    )
+    assert iteration_cap(40, len(SHAPE_CANDIDATES)) == 40  # a given max_iter caps the total
 
 
 def test_durations_stay_above_the_floor(rng, periodic_segments):

@@ -13,9 +13,17 @@ reaching(0).train with a library of one aligned ProMP per class:
 - cost per observed sample of recognition with the network ("estimate", the network's forward
   pass included) against the integral over p(phase | t), batch and streaming;
 - classification error after each tenth of every test recording, network against integral
-  (target: within 5 percentage points).
+  (target: within 5 percentage points);
+- many classes: the held-out phase error of the estimator with its defaults trained on the
+  first 4, 8, 15 and 30 classes of strokes(0) (4 training and 3 test recordings each; the same
+  first classes in every row, a library fitted with the learning layer's defaults), medians over
+  the network's seeds: over all test recordings, over the test recordings of the first 4
+  classes (the ones every row has), over the moving part, the same on the training
+  recordings (all their windows, held-out validation ones included), and the training time.
+  With ``--compare`` the same without time-warped copies (``augment=0``).
 
-Usage: python benchmarks/bench_phase_estimator.py [--repeats N]  (training runs, default 1)
+Usage: python benchmarks/bench_phase_estimator.py [--repeats N] [--seeds N] [--compare]
+  (training runs on reaching, default 1; network seeds for the many-class table, default 2)
 """
 
 from __future__ import annotations
@@ -31,13 +39,14 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).parent))
 from _timing import NOISE_NOTE, median_seconds  # noqa: E402
 
-from phasemp.datasets import reaching  # noqa: E402
-from phasemp.demonstration import Demonstration  # noqa: E402
+from phasemp.datasets import reaching, strokes  # noqa: E402
+from phasemp.demonstration import Demonstration, DemonstrationSplit  # noqa: E402
 from phasemp.learning.phase_fit import profile_from_samples  # noqa: E402
 from phasemp.recognition.library import MovementLibrary  # noqa: E402
 from phasemp.recognition.phase_estimator import PhaseEstimator  # noqa: E402
 
 FRACTIONS = np.linspace(0.1, 1.0, 10)
+CLASS_COUNTS = (4, 8, 15, 30)
 
 
 def train(lib: MovementLibrary, demos: list[Demonstration], repeats: int) -> PhaseEstimator:
@@ -160,9 +169,80 @@ def errors(lib: MovementLibrary, est: PhaseEstimator, test: list[Demonstration])
     )
 
 
+def _phase_mae(
+    lib: MovementLibrary, est: PhaseEstimator, demos: list[Demonstration], train: bool
+) -> tuple[float, float]:
+    """Mean absolute phase error over the recordings and over their moving part.
+
+    The reference of a training recording is its own profile in its class's model (what the
+    network was trained on), that of a test recording the model's alignment to it.
+    """
+    rank: dict[str, int] = {}
+    errors, moving = [], []
+    for d in demos:
+        model = lib.model(d.label)
+        if train:
+            k = rank[d.label] = rank.get(d.label, -1) + 1
+            ref = model.profiles_[k].phase(d.t)
+        else:
+            ref = profile_from_samples(model, d.t, d.y).phase(d.t)
+        err = np.abs(est.predict(d.t, d.y) - ref)
+        errors.append(np.mean(err))
+        moving.append(err[(d.phase > 0) & (d.phase < 1)])  # type: ignore[operator]
+    return float(np.mean(errors)), float(np.mean(np.concatenate(moving)))
+
+
+def _first_classes(split: DemonstrationSplit, n: int) -> DemonstrationSplit:
+    keep = set(split.labels[:n])
+    return DemonstrationSplit(
+        train=[d for d in split.train if d.label in keep],
+        test=[d for d in split.test if d.label in keep],
+    )
+
+
+def many_classes(n_seeds: int, settings: dict[str, dict[str, int]]) -> None:
+    full = strokes(0)
+    first = set(full.labels[:4])
+    print(
+        f"\nheld-out phase error against the number of classes, first classes of strokes(0), "
+        f"medians over {n_seeds} network seed(s)"
+    )
+    print(
+        f"  {'setting':<24} {'classes':>7} {'test':>7} {'first 4':>8} {'moving':>7} "
+        f"{'train':>7} {'val MSE':>8} {'time [s]':>9}"
+    )
+    for name, kwargs in settings.items():
+        for n in CLASS_COUNTS:
+            split = _first_classes(full, n)
+            lib = MovementLibrary.fit({lb: split.by_label(lb) for lb in split.labels})
+            first_test = [d for d in split.test if d.label in first]
+            rows = []
+            for seed in range(n_seeds):
+                start = time.perf_counter()
+                est = PhaseEstimator(seed=seed, **kwargs).fit(split.train, lib)
+                elapsed = time.perf_counter() - start
+                h = est.history_
+                rows.append(
+                    (
+                        *_phase_mae(lib, est, split.test, train=False),
+                        _phase_mae(lib, est, first_test, train=False)[0],
+                        _phase_mae(lib, est, split.train, train=True)[0],
+                        h.val_loss[h.best],
+                        elapsed,
+                    )
+                )
+            test, mov, first4, train, val, elapsed = np.median(rows, axis=0)
+            print(
+                f"  {name:<24} {n:>7} {test:>7.4f} {first4:>8.4f} {mov:>7.4f} {train:>7.4f} "
+                f"{val:>8.1e} {elapsed:>9.1f}"
+            )
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=1, help="training runs (median time)")
+    parser.add_argument("--seeds", type=int, default=2, help="network seeds, many classes")
+    parser.add_argument("--compare", action="store_true", help="also without time-warped copies")
     args = parser.parse_args()
     load = os.getloadavg()[0]
     print(f"bench_phase_estimator: {NOISE_NOTE}")
@@ -176,6 +256,11 @@ def main() -> None:
     phase_errors(lib, est, split.test)
     costs(lib, est, max(split.test, key=lambda d: len(d.t)))
     errors(lib, est, split.test)
+    settings = {"defaults": {}}
+    if args.compare:
+        settings["no time-warped copies"] = {"augment": 0}
+    many_classes(args.seeds, settings)
+    print(f"\nload average {os.getloadavg()[0]:.1f} at the end")
 
 
 if __name__ == "__main__":

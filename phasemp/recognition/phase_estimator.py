@@ -11,7 +11,9 @@ one included, and is padded with the first sample at the start of a movement; ev
 standardised with the training set's mean and deviation; the output is a sigmoid, so the phase
 stays in (0, 1); the least-squares problem uses a seeded subsample of the training windows
 (consecutive windows overlap and say nearly the same); whole demonstrations are held out for early
-stopping.
+stopping, spread over the classes; each training demonstration adds time-warped copies of itself
+(docs/design.md, "Perception": with few demonstrations of many classes the network otherwise learns
+each demonstration's own timing).
 """
 
 from __future__ import annotations
@@ -36,8 +38,14 @@ __all__ = ["PhaseEstimator"]
 WEIGHT_DECAY = 0.0
 """Default weight decay of the training objective."""
 
-AUGMENT = 0
-"""Default number of time-warped copies of each training demonstration."""
+AUGMENT = 3
+"""Default number of time-warped copies of each training demonstration.
+
+Three, because a class of few demonstrations shows the network few timings of it: on 30 classes of
+strokes with four demonstrations each the held-out phase error fell from 0.062 to 0.054 (the
+first four classes' from 0.061 to 0.043), and on reaching (25 of each of 4 classes) it stayed
+where it was (0.0080, 0.0078); see benchmarks/bench_phase_estimator.py.
+"""
 
 
 def _windows(t: np.ndarray, y: np.ndarray, window: int, start: int = 0) -> np.ndarray:
@@ -72,6 +80,26 @@ def _time_warped(
         warped = np.column_stack([np.interp(u, t, col) for col in y.T])
         out.append((t, warped, np.interp(u, t, phase)))
     return out
+
+
+def _validation_split(
+    demos: list[Demonstration], fraction: float, rng: np.random.Generator
+) -> tuple[np.ndarray, np.ndarray]:
+    """Indices of the validation and training demonstrations, each sorted.
+
+    ``round(fraction * n_demos)`` demonstrations (at most all but one) are held out, spread over
+    the classes in turn (a random order of the classes, a random demonstration of each), so that
+    no class gives more than one demonstration before every class has given one: with four
+    demonstrations of each of many classes, a plain random split leaves some classes one or two
+    to train on.
+    """
+    n_val = min(int(round(fraction * len(demos))), len(demos) - 1)
+    labels = np.array([d.label for d in demos])
+    classes = rng.permutation(np.unique(labels))
+    queues = [list(rng.permutation(np.flatnonzero(labels == c))) for c in classes]
+    order = [q[k] for k in range(max(map(len, queues))) for q in queues if k < len(q)]
+    val = np.sort(np.array(order[:n_val], dtype=np.int64))
+    return val, np.setdiff1d(np.arange(len(demos)), val)
 
 
 def _target_phases(demos: list[Demonstration], source: object) -> list[np.ndarray]:
@@ -126,13 +154,14 @@ class PhaseEstimator:
         seed: Seed of the validation split, the row subsample and the initial weights.
         max_iter: Most accepted Levenberg-Marquardt steps.
         validation_fraction: Fraction of the demonstrations held out for early stopping, in
-            [0, 1); 0 trains for ``max_iter`` steps.
+            [0, 1), spread over the classes (one of each class before a second of any);
+            0 trains for ``max_iter`` steps.
         max_rows: Most training windows in the least-squares problem (a seeded subsample).
         patience: Accepted steps without a lower validation error before stopping.
         augment: Time-warped copies of each training demonstration added to the training
             windows (faster or slower by up to 25 %, earlier or later by up to 10 % of the
             recording; its phase warped alike): few demonstrations of many classes then show
-            the network more than their own timings.
+            the network more than their own timings. 0 trains on the demonstrations alone.
         weight_decay: Weight of ``|theta|^2`` beside the squared phase errors of the
             training windows (>= 0; see :func:`~phasemp.recognition.mlp.
             train_levenberg_marquardt`).
@@ -223,9 +252,8 @@ class PhaseEstimator:
         records = validate_demonstrations(demos, min_count=1)
         targets = _target_phases(records, promp_or_library)
         rng = np.random.default_rng(self.seed)
-        n_val = min(int(round(self.validation_fraction * len(records))), len(records) - 1)
-        order = rng.permutation(len(records))
-        val, train = np.sort(order[:n_val]), np.sort(order[n_val:])
+        val, train = _validation_split(records, self.validation_fraction, rng)
+        n_val = len(val)
         rows = [_windows(d.t, d.y, self.window) for d in records]
         X = np.vstack([rows[i] for i in train])
         target = np.concatenate([targets[i] for i in train])

@@ -176,7 +176,7 @@ def test_a_library_gives_each_demonstration_its_class_profile(two_classes, small
 
 def test_recognition_accepts_the_estimator_as_phase_estimate(two_classes, small_settings):
     lib, demos = two_classes
-    estimator = PhaseEstimator(**{**small_settings, "max_iter": 20}).fit(demos, lib)
+    estimator = PhaseEstimator(**{**small_settings, "max_iter": 60}).fit(demos, lib)
     result = lib.recognize(demos[13].t, demos[13].y, method="estimate", phase_estimate=estimator)
     assert result.class_posterior.shape == (demos[13].n_steps, 2)
     assert result.label == "b"
@@ -219,3 +219,59 @@ def test_augmented_training_is_seeded_and_checked(estimator_data, small_settings
             PhaseEstimator(augment=bad)
     with pytest.raises(InvalidParameterError, match="expected weight_decay >= 0"):
         PhaseEstimator(weight_decay=-1.0)
+
+
+# ---------------------------------------------------------------- many classes
+def test_validation_demonstrations_are_spread_over_the_classes():
+    from phasemp.recognition.phase_estimator import _validation_split
+
+    demos = [
+        Demonstration(np.arange(5) * 0.01, np.zeros((5, 1)), f"c{k}")
+        for k in range(12)
+        for _ in range(4)
+    ]
+    labels = np.array([d.label for d in demos])
+    for fraction, per_class in ((0.2, {0, 1}), (0.5, {2}), (0.7, {2, 3})):
+        val, train = _validation_split(demos, fraction, np.random.default_rng(0))
+        assert len(val) == round(fraction * 48)
+        np.testing.assert_array_equal(np.sort(np.concatenate([val, train])), np.arange(48))
+        counts = [np.sum(labels[val] == f"c{k}") for k in range(12)]
+        assert set(counts) <= per_class and max(counts) - min(counts) <= 1
+    single = _validation_split(demos[:4], 0.99, np.random.default_rng(1))
+    assert len(single[0]) == 3 and len(single[1]) == 1
+
+
+@pytest.fixture(scope="module")
+def many_classes():
+    """12 classes of strokes, 4 training and 2 test recordings each, and their library."""
+    from phasemp.datasets import strokes
+    from phasemp.learning.phase_fit import profile_from_samples
+    from phasemp.recognition.library import MovementLibrary
+
+    split = strokes(1, n_classes=12, n_train_per_class=4, n_test_per_class=2)
+    lib = MovementLibrary.fit(
+        {lb: split.by_label(lb) for lb in split.labels}, n_basis=15, width=1.2 / 14, shrinkage=0.0
+    )
+    refs = [profile_from_samples(lib.model(d.label), d.t, d.y).phase(d.t) for d in split.test]
+    return split, lib, refs
+
+
+def test_time_warped_copies_lower_the_held_out_phase_error_of_many_classes(many_classes):
+    # Four demonstrations of each of 12 classes: without copies the network learns each
+    # demonstration's own timing. The reference is each test movement's class-model phase.
+    split, lib, refs = many_classes
+    settings = {"hidden": (20, 10), "window": 10, "max_iter": 60, "max_rows": 1000, "patience": 8}
+    error = {}
+    for augment in (0, PhaseEstimator().augment):
+        error[augment] = np.mean(
+            [
+                np.mean(np.abs(est.predict(d.t, d.y) - r))
+                for seed in (0, 1)
+                for est in [
+                    PhaseEstimator(**settings, seed=seed, augment=augment).fit(split.train, lib)
+                ]
+                for d, r in zip(split.test, refs, strict=True)
+            ]
+        )
+    assert PhaseEstimator().augment > 0
+    assert error[PhaseEstimator().augment] < 0.85 * error[0]

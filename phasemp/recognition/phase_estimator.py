@@ -398,6 +398,8 @@ class PhaseEstimator:
             "max_iter": self.max_iter,
             "max_rows": self.max_rows,
             "patience": self.patience,
+            "weight_decay": self.weight_decay,
+            "augment": self.augment,
         }
         fitted = {name: value for name, value in vars(self).items() if name.endswith("_")}
         write_npz(path, KIND, encode(settings, fitted))

@@ -32,8 +32,8 @@ def encode(settings: Mapping[str, Any], fitted: Mapping[str, Any]) -> dict[str, 
 
     Args:
         settings: The constructor's arguments by name (``hidden``, ``activation``,
-            ``validation_fraction`` and the integers ``window``, ``seed``, ``max_iter``,
-            ``max_rows``, ``patience``).
+            ``validation_fraction``, ``weight_decay`` and the integers ``window``, ``seed``,
+            ``max_iter``, ``max_rows``, ``patience``, ``augment``).
         fitted: The fitted attributes by name, with their trailing underscore.
 
     Returns:
@@ -45,6 +45,8 @@ def encode(settings: Mapping[str, Any], fitted: Mapping[str, Any]) -> dict[str, 
         "activation": np.array(settings["activation"]),
         "settings": np.array([settings[name] for name in _COUNTS], np.int64),
         "validation_fraction": np.array(settings["validation_fraction"]),
+        "weight_decay": np.array(float(settings["weight_decay"])),
+        "augment": np.array(settings["augment"], np.int64),
         "n_dims": np.array(fitted["n_dims_"]),
         "input_mean": fitted["input_mean_"],
         "input_std": fitted["input_std_"],
@@ -62,7 +64,9 @@ def decode(a: Mapping[str, np.ndarray]) -> tuple[dict[str, Any], dict[str, Any]]
         a: Entries by name, as :func:`phasemp.io.npz.read_npz` returns them.
 
     Returns:
-        The constructor's arguments by name, and the fitted attributes by name.
+        The constructor's arguments by name, and the fitted attributes by name. A file without
+        ``weight_decay`` and ``augment`` (written before they were saved) was trained without
+        either: its defaults then were 0.
 
     Raises:
         ModelFormatError: A missing entry, or one of the wrong dtype, shape or value.
@@ -74,6 +78,10 @@ def decode(a: Mapping[str, np.ndarray]) -> tuple[dict[str, Any], dict[str, Any]]
         hidden=[int(v) for v in hidden],
         activation=str(check_entry(a, "activation", "unicode", ())),
         validation_fraction=float(check_entry(a, "validation_fraction", "real", ())),
+        weight_decay=float(check_entry(a, "weight_decay", "real", ()))
+        if "weight_decay" in a
+        else 0.0,
+        augment=int(check_entry(a, "augment", "integer", ())) if "augment" in a else 0,
     )
     n_dims = int(check_entry(a, "n_dims", "integer", ()))
     n_inputs = 1 + settings["window"] * n_dims

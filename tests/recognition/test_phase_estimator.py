@@ -108,6 +108,23 @@ def test_a_loaded_estimator_gives_identical_outputs(estimator_data, fitted_estim
     np.testing.assert_array_equal(loaded.validation_demos_, fitted_estimator.validation_demos_)
 
 
+def test_a_loaded_estimator_keeps_its_training_settings(estimator_data, small_settings, tmp_path):
+    train, profiles, _, _ = estimator_data
+    settings = {**small_settings, "max_iter": 2, "augment": 1, "weight_decay": 0.25}
+    PhaseEstimator(**settings).fit(train, SimpleNamespace(profiles_=profiles)).save(
+        tmp_path / "a.npz"
+    )
+    loaded = PhaseEstimator.load(tmp_path / "a.npz")
+    assert (loaded.augment, loaded.weight_decay) == (1, 0.25)
+    # A file written before these were saved was trained without either (the defaults then).
+    with np.load(tmp_path / "a.npz", allow_pickle=False) as npz:
+        arrays = {k: npz[k] for k in npz.files if k not in ("augment", "weight_decay")}
+    np.savez(tmp_path / "old.npz", **arrays)
+    old = PhaseEstimator.load(tmp_path / "old.npz")
+    assert (old.augment, old.weight_decay) == (0, 0.0)
+    np.testing.assert_array_equal(old.weights_, loaded.weights_)
+
+
 # ---------------------------------------------------------------- errors
 def test_wrong_n_dims_is_refused_with_expected_and_got(fitted_estimator):
     with pytest.raises(

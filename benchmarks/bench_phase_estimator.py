@@ -20,7 +20,9 @@ reaching(0).train with a library of one aligned ProMP per class:
   the network's seeds: over all test recordings, over the test recordings of the first 4
   classes (the ones every row has), over the moving part, the same on the training
   recordings (all their windows, held-out validation ones included), and the training time.
-  With ``--compare`` the same without time-warped copies (``augment=0``).
+  With ``--compare`` the same without time-warped copies (``augment=0``), with a weight decay
+  of 0.01, and with as many training windows as weights (``max_rows=2721``, the primal
+  Levenberg-Marquardt regime; about five times the training time).
 
 Usage: python benchmarks/bench_phase_estimator.py [--repeats N] [--seeds N] [--compare]
   (training runs on reaching, default 1; network seeds for the many-class table, default 2)
@@ -33,6 +35,7 @@ import os
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -200,7 +203,7 @@ def _first_classes(split: DemonstrationSplit, n: int) -> DemonstrationSplit:
     )
 
 
-def many_classes(n_seeds: int, settings: dict[str, dict[str, int]]) -> None:
+def many_classes(n_seeds: int, settings: dict[str, dict[str, Any]]) -> None:
     full = strokes(0)
     first = set(full.labels[:4])
     print(
@@ -256,9 +259,11 @@ def main() -> None:
     phase_errors(lib, est, split.test)
     costs(lib, est, max(split.test, key=lambda d: len(d.t)))
     errors(lib, est, split.test)
-    settings = {"defaults": {}}
+    settings: dict[str, dict[str, Any]] = {"defaults": {}}
     if args.compare:
         settings["no time-warped copies"] = {"augment": 0}
+        settings["weight_decay=0.01"] = {"weight_decay": 0.01}
+        settings["max_rows=2721 (n_weights)"] = {"max_rows": 2721}
     many_classes(args.seeds, settings)
     print(f"\nload average {os.getloadavg()[0]:.1f} at the end")
 

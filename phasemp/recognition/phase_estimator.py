@@ -41,10 +41,12 @@ WEIGHT_DECAY = 0.0
 AUGMENT = 3
 """Default number of time-warped copies of each training demonstration.
 
-Three, because a class of few demonstrations shows the network few timings of it: on 30 classes of
-strokes with four demonstrations each the held-out phase error fell from 0.062 to 0.054 (the
-first four classes' from 0.061 to 0.043), and on reaching (25 of each of 4 classes) it stayed
-where it was (0.0080, 0.0078); see benchmarks/bench_phase_estimator.py.
+Three, because a class of few demonstrations shows the network few timings of it. With the
+copies and the validation split spread over the classes, the held-out phase error on 30 classes
+of strokes with four demonstrations each fell from 0.062 to 0.053 (that of the first four
+classes' test recordings from 0.062 to 0.044; with 4 classes from 0.041 to 0.034), and on
+reaching (25 of each of 4 classes) it stayed where it was (0.0080, 0.0076); medians over two
+network seeds in benchmarks/bench_phase_estimator.py.
 """
 
 

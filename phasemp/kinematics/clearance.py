@@ -26,7 +26,7 @@ import numpy as np
 import pinocchio as pin
 
 from phasemp.kinematics.advancement import WindowMax, certified_samples
-from phasemp.kinematics.collision import joint_placements, placed
+from phasemp.kinematics.collision import convex_hull, joint_placements, placed
 from phasemp.kinematics.obstacles import Obstacle
 from phasemp.kinematics.robot import RobotModel
 
@@ -100,7 +100,7 @@ class CollisionChecker:
         for obj in [] if source is None else source.geometryObjects:
             shape = obj.geometry
             if isinstance(shape, coal.BVHModelBase):  # a new hull; the robot's mesh untouched
-                shape = _hull(np.asarray(shape.vertices(), dtype=float))
+                shape = convex_hull(np.asarray(shape.vertices(), dtype=float))
             self.geometry.addGeometryObject(
                 pin.GeometryObject(obj.name, obj.parentJoint, obj.placement, shape)
             )
@@ -314,13 +314,6 @@ def _squares(vectors: np.ndarray) -> np.ndarray:
     """Squared Euclidean norms of (m, 3, n) vectors (coordinates on axis 1): shape (m, n)."""
     x, y, z = vectors[:, 0], vectors[:, 1], vectors[:, 2]
     return np.asarray(x * x + y * y + z * z)
-
-
-def _hull(points: np.ndarray) -> coal.ConvexBase:
-    """The convex hull of points (n, 3) as a coal shape (qhull through coal)."""
-    vertices = coal.StdVec_Vec3s()
-    vertices.extend(list(points))
-    return coal.Convex.convexHull(vertices, False, "Qt")
 
 
 def _ball(obj: pin.GeometryObject) -> tuple[float, float, float, float]:

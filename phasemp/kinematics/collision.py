@@ -39,12 +39,17 @@ class LinkSpheres:
 
 
 def link_spheres(robot: RobotModel, per_body: int = 4) -> LinkSpheres:
-    """Spheres fitted to each body's collision geometry (none without collision geometry).
+    """Spheres covering each body's collision geometry as the exact check sees it.
 
-    A body's points (mesh vertices, box corners, points on primitive surfaces, in its joint's
-    frame) are cut into up to ``per_body`` slabs along their principal axis, each about as long
-    as the body's largest distance from that axis; each slab gets the smallest sphere about its
-    points' bounding-box centre that holds them and those of a quarter slab on either side.
+    Each geometry is taken as the polytope the exact check measures or one that contains it
+    (a mesh: its convex hull, :func:`convex_hull`; a box: itself; another primitive: its local
+    bounding box). A body's polytopes (all geometries on one joint, in its frame) are cut into
+    up to ``per_body`` slabs along the principal axis of their vertices, each about as long as
+    the body's largest distance from that axis; each slab, widened by a quarter slab on either
+    side, gets the smallest sphere about its bounding-box centre that holds the polytopes'
+    vertices inside it and the points where their edges cross its two planes. A convex body's
+    slice is the convex hull of those points, so the spheres hold every point of the polytopes,
+    not only their vertices: a distance through the spheres never exceeds the exact one.
 
     Args:
         robot: The robot; its ``collision_model`` and collision pairs (from its SRDF).
@@ -54,17 +59,29 @@ def link_spheres(robot: RobotModel, per_body: int = 4) -> LinkSpheres:
         The spheres.
     """
     geometry = robot.collision_model
-    points: dict[int, list[np.ndarray]] = {}
+    polytopes: dict[int, list[tuple[np.ndarray, np.ndarray]]] = {}
     for obj in [] if geometry is None else geometry.geometryObjects:
-        local = _surface_points(obj.geometry)
+        local, edges = _polytope(obj.geometry)
         M = obj.placement
-        points.setdefault(int(obj.parentJoint), []).append(local @ M.rotation.T + M.translation)
-    joints, centers, radii, owner = [], [], [], []
-    for joint, clouds in sorted(points.items()):
-        for c, r in _fit(np.vstack(clouds), per_body):
+        placed_points = local @ M.rotation.T + M.translation
+        polytopes.setdefault(int(obj.parentJoint), []).append((placed_points, edges))
+    joints, centers, radii = [], [], []
+    for joint, parts in sorted(polytopes.items()):
+        for c, r in _fit(parts, per_body):
             joints.append(joint)
             centers.append(c)
             radii.append(r)
+    j = np.array(joints, dtype=int)
+    return LinkSpheres(
+        j,
+        np.array(centers).reshape(-1, 3),
+        np.array(radii),
+        _sphere_pairs(geometry, j),
+    )
+
+
+def _sphere_pairs(geometry: pin.GeometryModel | None, joints: np.ndarray) -> np.ndarray:
+    """Sphere index pairs (n_p, 2) of the body pairs the SRDF leaves enabled."""
     pairs = set()
     if geometry is not None:
         owner = [int(g.parentJoint) for g in geometry.geometryObjects]
@@ -72,58 +89,89 @@ def link_spheres(robot: RobotModel, per_body: int = 4) -> LinkSpheres:
             a, b = sorted((owner[p.first], owner[p.second]))
             if a != b:
                 pairs.add((a, b))
-    j = np.array(joints, dtype=int)
-    sphere_pairs = [
+    out = [
         (s, u)
         for a, b in sorted(pairs)
-        for s in np.flatnonzero(j == a)
-        for u in np.flatnonzero(j == b)
+        for s in np.flatnonzero(joints == a)
+        for u in np.flatnonzero(joints == b)
     ]
-    return LinkSpheres(
-        j,
-        np.array(centers).reshape(-1, 3),
-        np.array(radii),
-        np.array(sphere_pairs, dtype=int).reshape(-1, 2),
-    )
+    return np.array(out, dtype=int).reshape(-1, 2)
 
 
-def _surface_points(shape: coal.CollisionGeometry) -> np.ndarray:
-    """Points of a collision shape whose covering spheres cover it, (n, 3), shape frame [m]."""
+def convex_hull(points: np.ndarray) -> coal.ConvexBase:
+    """The convex hull of points (n, 3) as a coal shape (qhull through coal).
+
+    Internal API of :mod:`phasemp.kinematics`: the exact check measures these hulls, and
+    :func:`link_spheres` covers them.
+    """
+    vertices = coal.StdVec_Vec3s()
+    vertices.extend(list(points))
+    return coal.Convex.convexHull(vertices, False, "Qt")
+
+
+def _polytope(shape: coal.CollisionGeometry) -> tuple[np.ndarray, np.ndarray]:
+    """Vertices (n, 3) [m] and edges (m, 2) of a polytope holding a shape, in its frame."""
     if isinstance(shape, coal.BVHModelBase):
-        return np.asarray(shape.vertices(), dtype=float)
-    if isinstance(shape, coal.Convex):
-        return np.asarray(shape.points(), dtype=float)
+        shape = convex_hull(np.asarray(shape.vertices(), dtype=float))
+    if isinstance(shape, coal.ConvexBase):
+        points = np.asarray(shape.points(), dtype=float)
+        edges = [(i, k) for i in range(len(points)) for k in shape.neighbors(i) if i < k]
+        return points, np.array(edges, dtype=int).reshape(-1, 2)
     if isinstance(shape, coal.Box):
-        signs = np.array(np.meshgrid([-1, 1], [-1, 1], [-1, 1])).reshape(3, -1).T
-        return signs * np.asarray(shape.halfSide)
-    directions = np.vstack([np.eye(3), -np.eye(3)])
-    if isinstance(shape, coal.Sphere):
-        return directions * shape.radius
-    if isinstance(shape, (coal.Capsule, coal.Cylinder)):
-        ends = np.array([[0.0, 0.0, -shape.halfLength], [0.0, 0.0, shape.halfLength]])
-        return (ends[:, None, :] + shape.radius * directions[None]).reshape(-1, 3)
-    aabb = shape.aabb_local
-    return np.array([aabb.min_, aabb.max_])
+        low, high = -np.asarray(shape.halfSide), np.asarray(shape.halfSide)
+    else:
+        shape.computeLocalAABB()
+        low, high = np.asarray(shape.aabb_local.min_), np.asarray(shape.aabb_local.max_)
+    corners = np.array(np.meshgrid([0, 1], [0, 1], [0, 1], indexing="ij")).reshape(3, -1).T
+    edges = [
+        (i, k)
+        for i in range(8)
+        for k in range(i + 1, 8)
+        if np.abs(corners[i] - corners[k]).sum() == 1
+    ]
+    return np.where(corners == 1, high, low), np.array(edges, dtype=int)
 
 
-def _fit(cloud: np.ndarray, per_body: int) -> list[tuple[np.ndarray, float]]:
-    """Up to ``per_body`` spheres holding the points of ``cloud`` (n, 3), slab by slab."""
+def _fit(
+    parts: list[tuple[np.ndarray, np.ndarray]], per_body: int
+) -> list[tuple[np.ndarray, float]]:
+    """Up to ``per_body`` spheres holding the polytopes ``parts`` (vertices, edges) by slabs."""
+    cloud = np.vstack([v for v, _ in parts])
     middle = 0.5 * (cloud.min(axis=0) + cloud.max(axis=0))
     _, _, vt = np.linalg.svd(cloud - middle, full_matrices=False)
-    along = (cloud - middle) @ vt[0]
-    across = np.linalg.norm((cloud - middle) - np.outer(along, vt[0]), axis=1).max()
-    length = float(np.ptp(along))
-    k = int(np.clip(np.ceil(length / max(across, 1e-9)), 1, per_body))
+    axis = vt[0]
+    along = (cloud - middle) @ axis
+    across = np.linalg.norm((cloud - middle) - np.outer(along, axis), axis=1).max()
+    k = int(np.clip(np.ceil(float(np.ptp(along)) / max(across, 1e-9)), 1, per_body))
     edges = np.linspace(along.min(), along.max(), k + 1)
     pad = 0.25 * (edges[1] - edges[0])
     out = []
-    for lo, hi in zip(edges[:-1], edges[1:], strict=True):
-        near = cloud[(along >= lo - pad) & (along <= hi + pad)]
-        if not near.size:  # a gap in the body along its axis
+    for lo, hi in zip(edges[:-1] - pad, edges[1:] + pad, strict=True):
+        near = np.vstack([_slice_points(v, e, (v - middle) @ axis, lo, hi) for v, e in parts])
+        if not near.size:
             continue
         center = 0.5 * (near.min(axis=0) + near.max(axis=0))
         out.append((center, float(np.linalg.norm(near - center, axis=1).max())))
     return out
+
+
+def _slice_points(
+    vertices: np.ndarray, edges: np.ndarray, along: np.ndarray, lo: float, hi: float
+) -> np.ndarray:
+    """Points whose convex hull is a polytope's slice ``lo <= along <= hi``: (m, 3) [m].
+
+    The vertices inside the slab and the points where edges cross its two planes.
+    """
+    inside = vertices[(along >= lo) & (along <= hi)]
+    a, b = along[edges[:, 0]], along[edges[:, 1]]
+    crossings = [inside]
+    for plane in (lo, hi):
+        cut = (a - plane) * (b - plane) < 0.0
+        s = ((plane - a[cut]) / (b[cut] - a[cut]))[:, None]
+        crossings.append(
+            vertices[edges[cut, 0]] + s * (vertices[edges[cut, 1]] - vertices[edges[cut, 0]])
+        )
+    return np.vstack(crossings)
 
 
 def joint_frames(robot: RobotModel, q: np.ndarray) -> np.ndarray:

@@ -23,79 +23,84 @@ __all__ = ["LinkSpheres", "joint_frames", "link_spheres"]
 
 @dataclass(frozen=True, eq=False)
 class LinkSpheres:
-    """Spheres covering the robot's collision geometry, grouped by the joint that moves them.
+    """Spheres covering the robot's collision geometries, each moved by its geometry's joint.
 
     Attributes:
         joints: Index of each sphere's joint in ``robot.model`` (0: fixed to the world), (n_s,).
         centers: Centre of each sphere in its joint's frame, shape (n_s, 3), in [m].
         radii: Radius of each sphere, shape (n_s,), in [m].
-        pairs: Sphere index pairs of the self-collision pairs the SRDF enables, shape (n_p, 2).
+        geometries: Index of the collision geometry each sphere covers, (n_s,).
+        pairs: Sphere index pairs of the self-collision pairs the SRDF enables, shape (n_p, 2):
+            every sphere of one geometry of a pair with every sphere of the other.
+        pair_owners: Index of each sphere pair's collision pair in ``collision_model``, (n_p,).
     """
 
     joints: np.ndarray
     centers: np.ndarray
     radii: np.ndarray
+    geometries: np.ndarray
     pairs: np.ndarray
+    pair_owners: np.ndarray
 
 
-def link_spheres(robot: RobotModel, per_body: int = 4) -> LinkSpheres:
-    """Spheres covering each body's collision geometry as the exact check sees it.
+def link_spheres(robot: RobotModel, per_geometry: int = 4) -> LinkSpheres:
+    """Spheres covering each collision geometry as the exact check sees it.
 
     Each geometry is taken as the polytope the exact check measures or one that contains it
     (a mesh: its convex hull, :func:`convex_hull`; a box: itself; another primitive: its local
-    bounding box). A body's polytopes (all geometries on one joint, in its frame) are cut into
-    up to ``per_body`` slabs along the principal axis of their vertices, each about as long as
-    the body's largest distance from that axis; each slab, widened by a quarter slab on either
-    side, gets the smallest sphere about its bounding-box centre that holds the polytopes'
-    vertices inside it and the points where their edges cross its two planes. A convex body's
-    slice is the convex hull of those points, so the spheres hold every point of the polytopes,
-    not only their vertices: a distance through the spheres never exceeds the exact one.
+    bounding box), in its joint's frame. It is cut into up to ``per_geometry`` slabs along the
+    principal axis of its vertices, each about as long as its largest distance from that axis;
+    each slab, widened by a quarter slab on either side, gets the smallest sphere about its
+    bounding-box centre that holds the vertices inside it and the points where edges cross its
+    two planes. A convex body's slice is the convex hull of those points, so the spheres hold
+    every point of the polytope, not only its vertices: a distance through the spheres never
+    exceeds the exact one. Spheres per geometry (not per body) keep the SRDF's pairs exactly:
+    a pair of a link with a finger does not pair the link with the hand on the finger's joint.
 
     Args:
         robot: The robot; its ``collision_model`` and collision pairs (from its SRDF).
-        per_body: Largest number of spheres per body (>= 1).
+        per_geometry: Largest number of spheres per geometry (>= 1).
 
     Returns:
         The spheres.
     """
     geometry = robot.collision_model
-    polytopes: dict[int, list[tuple[np.ndarray, np.ndarray]]] = {}
-    for obj in [] if geometry is None else geometry.geometryObjects:
+    joints, centers, radii, owners = [], [], [], []
+    for g, obj in enumerate([] if geometry is None else geometry.geometryObjects):
         local, edges = _polytope(obj.geometry)
         M = obj.placement
-        placed_points = local @ M.rotation.T + M.translation
-        polytopes.setdefault(int(obj.parentJoint), []).append((placed_points, edges))
-    joints, centers, radii = [], [], []
-    for joint, parts in sorted(polytopes.items()):
-        for c, r in _fit(parts, per_body):
-            joints.append(joint)
+        for c, r in _fit(local @ M.rotation.T + M.translation, edges, per_geometry):
+            joints.append(int(obj.parentJoint))
             centers.append(c)
             radii.append(r)
-    j = np.array(joints, dtype=int)
+            owners.append(g)
+    pairs, pair_owners = _sphere_pairs(geometry, np.array(owners, dtype=int))
     return LinkSpheres(
-        j,
+        np.array(joints, dtype=int),
         np.array(centers).reshape(-1, 3),
         np.array(radii),
-        _sphere_pairs(geometry, j),
+        np.array(owners, dtype=int),
+        pairs,
+        pair_owners,
     )
 
 
-def _sphere_pairs(geometry: pin.GeometryModel | None, joints: np.ndarray) -> np.ndarray:
-    """Sphere index pairs (n_p, 2) of the body pairs the SRDF leaves enabled."""
-    pairs = set()
-    if geometry is not None:
-        owner = [int(g.parentJoint) for g in geometry.geometryObjects]
-        for p in geometry.collisionPairs:
-            a, b = sorted((owner[p.first], owner[p.second]))
-            if a != b:
-                pairs.add((a, b))
-    out = [
-        (s, u)
-        for a, b in sorted(pairs)
-        for s in np.flatnonzero(joints == a)
-        for u in np.flatnonzero(joints == b)
-    ]
-    return np.array(out, dtype=int).reshape(-1, 2)
+def _sphere_pairs(
+    geometry: pin.GeometryModel | None, owners: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Sphere pairs (n_p, 2) of the SRDF's geometry pairs on two joints, and their pair (n_p,)."""
+    out, index = [], []
+    if geometry is None:
+        return np.zeros((0, 2), dtype=int), np.zeros(0, dtype=int)
+    objects = geometry.geometryObjects
+    for k, p in enumerate(geometry.collisionPairs):
+        if objects[p.first].parentJoint == objects[p.second].parentJoint:
+            continue
+        for s in np.flatnonzero(owners == p.first):
+            for u in np.flatnonzero(owners == p.second):
+                out.append((int(s), int(u)))
+                index.append(k)
+    return np.array(out, dtype=int).reshape(-1, 2), np.array(index, dtype=int)
 
 
 def convex_hull(points: np.ndarray) -> coal.ConvexBase:
@@ -133,23 +138,19 @@ def _polytope(shape: coal.CollisionGeometry) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _fit(
-    parts: list[tuple[np.ndarray, np.ndarray]], per_body: int
+    vertices: np.ndarray, edges: np.ndarray, per_geometry: int
 ) -> list[tuple[np.ndarray, float]]:
-    """Up to ``per_body`` spheres holding the polytopes ``parts`` (vertices, edges) by slabs."""
-    cloud = np.vstack([v for v, _ in parts])
-    middle = 0.5 * (cloud.min(axis=0) + cloud.max(axis=0))
-    _, _, vt = np.linalg.svd(cloud - middle, full_matrices=False)
-    axis = vt[0]
-    along = (cloud - middle) @ axis
-    across = np.linalg.norm((cloud - middle) - np.outer(along, axis), axis=1).max()
-    k = int(np.clip(np.ceil(float(np.ptp(along)) / max(across, 1e-9)), 1, per_body))
-    edges = np.linspace(along.min(), along.max(), k + 1)
-    pad = 0.25 * (edges[1] - edges[0])
+    """Up to ``per_geometry`` spheres holding a polytope (vertices (n, 3) [m], edges), by slabs."""
+    middle = 0.5 * (vertices.min(axis=0) + vertices.max(axis=0))
+    _, _, vt = np.linalg.svd(vertices - middle, full_matrices=False)
+    along = (vertices - middle) @ vt[0]
+    across = np.linalg.norm((vertices - middle) - np.outer(along, vt[0]), axis=1).max()
+    k = int(np.clip(np.ceil(float(np.ptp(along)) / max(across, 1e-9)), 1, per_geometry))
+    bounds = np.linspace(along.min(), along.max(), k + 1)
+    pad = 0.25 * (bounds[1] - bounds[0])
     out = []
-    for lo, hi in zip(edges[:-1] - pad, edges[1:] + pad, strict=True):
-        near = np.vstack([_slice_points(v, e, (v - middle) @ axis, lo, hi) for v, e in parts])
-        if not near.size:
-            continue
+    for lo, hi in zip(bounds[:-1] - pad, bounds[1:] + pad, strict=True):
+        near = _slice_points(vertices, edges, along, lo, hi)
         center = 0.5 * (near.min(axis=0) + near.max(axis=0))
         out.append((center, float(np.linalg.norm(near - center, axis=1).max())))
     return out

@@ -5,7 +5,13 @@ import pinocchio as pin
 import pytest
 
 from phasemp.kinematics.clearance import CollisionChecker
-from phasemp.kinematics.collision import joint_frames, joint_placements, link_spheres, placed
+from phasemp.kinematics.collision import (
+    convex_hull,
+    joint_frames,
+    joint_placements,
+    link_spheres,
+    placed,
+)
 from phasemp.kinematics.obstacles import Sphere
 from phasemp.robots import load_robot
 
@@ -38,20 +44,47 @@ def test_placed_geometries_match_pinocchio(robot, configurations):
             np.testing.assert_allclose(p[:, k], gdata.oMg[g].translation, atol=1e-12)
 
 
-def test_link_spheres_hold_every_vertex_of_their_bodies(robot):
+def test_link_spheres_hold_every_point_of_the_hulls_the_exact_check_measures(robot):
+    """Points on the hulls' edges and inside them, not only the vertices, lie in a sphere."""
     spheres = link_spheres(robot)
     assert spheres.centers.shape == (spheres.radii.size, 3) and np.all(spheres.radii > 0)
-    for obj in robot.collision_model.geometryObjects:
+    rng = np.random.default_rng(4)
+    checked = 0
+    for g, obj in enumerate(robot.collision_model.geometryObjects):
         if not hasattr(obj.geometry, "vertices"):
             continue
+        hull = convex_hull(np.asarray(obj.geometry.vertices(), dtype=float))
+        v = np.asarray(hull.points())
+        edges = np.array([(i, k) for i in range(len(v)) for k in hull.neighbors(i) if i < k])
+        t = rng.uniform(size=(edges.shape[0], 8, 1))
+        on_edges = (v[edges[:, 0], None] * t + v[edges[:, 1], None] * (1 - t)).reshape(-1, 3)
+        inside = rng.dirichlet(np.full(len(v), 0.05), size=500) @ v  # near faces and edges
         M = obj.placement
-        v = np.asarray(obj.geometry.vertices()) @ M.rotation.T + M.translation
-        mine = spheres.joints == obj.parentJoint
+        points = np.vstack([v, on_edges, inside]) @ M.rotation.T + M.translation
+        mine = spheres.geometries == g
         d = (
-            np.linalg.norm(v[:, None, :] - spheres.centers[mine][None], axis=2)
+            np.linalg.norm(points[:, None, :] - spheres.centers[mine][None], axis=2)
             - spheres.radii[mine]
         )
-        assert d.min(axis=1).max() <= 1e-9
+        assert d.min(axis=1).max() <= 1e-9, obj.name
+        checked += 1
+    assert checked > 0
+
+
+def test_sphere_pairs_are_exactly_the_srdf_pairs_of_their_geometries(robot):
+    spheres = link_spheres(robot)
+    geometry = robot.collision_model
+    objects = geometry.geometryObjects
+    expected = set()
+    for k, p in enumerate(geometry.collisionPairs):
+        if objects[p.first].parentJoint == objects[p.second].parentJoint:
+            continue
+        for s in np.flatnonzero(spheres.geometries == p.first):
+            for u in np.flatnonzero(spheres.geometries == p.second):
+                expected.add((int(s), int(u), k))
+    owned = zip(spheres.pairs, spheres.pair_owners, strict=True)
+    found = {(int(s), int(u), int(k)) for (s, u), k in owned}
+    assert found == expected and len(found) == spheres.pairs.shape[0]
 
 
 def test_the_exact_check_finds_the_minimum_of_every_sample(robot, configurations):

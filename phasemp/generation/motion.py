@@ -186,21 +186,38 @@ class Motion:
             InvalidParameterError: A rate that is not positive, or limits without velocity,
                 acceleration or jerk.
         """
-        t = self.times(rate)
-        states = self.states(t)
+        t, states = self._sampled(rate)
         clearance = None
         if self.obstacles or self._self_pairs:
             checker = cached(
                 ("clearance", self.robot, _content(self.obstacles)),
                 lambda: CollisionChecker(self.robot, self.obstacles),
             )
-            margins = np.minimum(self.margin, 0.5 * self._learned_self_distances())
+            margins = self.self_margins()
             clearance = checker.check(t, states[0], states[1], self.margin, margins)
         return MotionCheck(self._ratios(states, rate), clearance)
 
     def check_limits(self, rate: float = 1000.0) -> LimitCheck:
         """The worst ratios to the limits at ``rate`` [Hz] (as :meth:`check`), no clearance."""
-        return self._ratios(self.states(self.times(rate)), rate)
+        return self._ratios(self._sampled(rate)[1], rate)
+
+    def _sampled(self, rate: float) -> tuple[np.ndarray, list[np.ndarray]]:
+        """Times and states at ``rate``, kept for the last rate asked.
+
+        The timing step checks the limits of the motion it returns; verification then checks
+        that same motion, without sampling it again.
+        """
+        kept = self._samples.get(float(rate))
+        if kept is None:
+            t = self.times(rate)
+            kept = (t, self.states(t))
+            self._samples.clear()
+            self._samples[float(rate)] = kept
+        return kept
+
+    @cached_property
+    def _samples(self) -> dict[float, tuple[np.ndarray, list[np.ndarray]]]:
+        return {}
 
     def _ratios(self, states: list[np.ndarray], rate: float) -> LimitCheck:
         self.limits.require()
@@ -232,6 +249,16 @@ class Motion:
                 error = pin.log3(goal.rotation @ T[:3, :3].T)
                 out[i, 1] = np.linalg.norm(error[list(goal.orientation_axes)])
         return out
+
+    def self_margins(self) -> np.ndarray:
+        """The clearance each self-collision pair keeps, (n_pairs,) [m], in ``collision_model``.
+
+        The margin, or half the pair's smallest distance on the learned mean where the
+        demonstrations bring it nearer than twice the margin (links close by construction).
+        """
+        if not self._self_pairs:
+            return np.zeros(0)
+        return np.minimum(self.margin, 0.5 * self._learned_self_distances())
 
     def _learned_self_distances(self) -> np.ndarray:
         """Smallest exact distance of each self-collision pair on the learned mean, (n,) [m].

@@ -14,13 +14,23 @@ from __future__ import annotations
 
 import time
 from collections.abc import Mapping
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
 
 from phasemp.errors import InvalidParameterError, SolverError
 from phasemp.generation.motion import Motion
-from phasemp.generation.path_nlp import OBSTACLE_SIZES, PathStructure, path_solver, target_rows
+from phasemp.generation.path_nlp import (
+    OBSTACLE_SIZES,
+    PathProgram,
+    PathStructure,
+    path_solver,
+    target_rows,
+    tie_rows,
+)
+from phasemp.generation.path_sqp import PathFunctions, path_layout, sqp_path
+from phasemp.generation.solver_cache import cached
 from phasemp.generation.solver_stats import SolverStats
 from phasemp.kinematics.collision import joint_frames, link_spheres
 from phasemp.kinematics.obstacles import Box, Capsule, Obstacle, Sphere
@@ -70,9 +80,10 @@ def refine_path(
         )
     _check_goals_clear(motion)
     robot, promp = motion.robot, motion.promp
-    spheres = link_spheres(robot)
+    spheres = cached(("link spheres", robot), lambda: link_spheres(robot))
     clearance = motion.margin + float(inflation)
-    pairs = _near_pairs(motion, spheres, int(grid), clearance, pair_horizon)
+    pair_clearances = motion.self_margins()[spheres.pair_owners] + float(inflation)
+    pairs = _near_pairs(motion, spheres, int(grid), pair_clearances, pair_horizon)
     st = PathStructure(
         promp.basis.n_basis,
         promp.basis.width,
@@ -85,10 +96,15 @@ def refine_path(
             (float(j), *c, r)
             for j, c, r in zip(spheres.joints, spheres.centers, spheres.radii, strict=True)
         ),
-        pairs,
+        tuple(pair for _, pair in pairs),
         tuple(sorted((solver_options or {}).items())),
     )
     L = covariance_factor(promp.cov_w_)
+    singular = np.linalg.svd(L, compute_uv=False)
+    fixed = all(g.phase_bounds is None for g in motion.goals)
+    st = replace(
+        st, sqp=bool(st.obstacles or st.pairs) and fixed and singular.min() > 1e-12 * singular.max()
+    )
     L_inv = np.linalg.pinv(L)
     p = np.concatenate(
         [
@@ -97,24 +113,20 @@ def refine_path(
             _targets(motion).ravel(order="F"),
             np.zeros(robot.n_q) if motion.start is None else motion.start,
             _obstacle_data(motion.obstacles, clearance),
-            [clearance],
+            pair_clearances[[k for k, _ in pairs]],
         ]
     )
     lbx, ubx, x0 = _variables(motion, st)
-    with path_solver(robot, st) as (solver, sizes):
+    with path_solver(robot, st) as (program, sizes):
         lbg, ubg = _constraint_bounds(motion, sizes, int(grid), float(position_margin))
-        start = time.perf_counter()
-        sol = solver(x0=x0, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg, p=p)
-        stats = SolverStats.from_casadi(solver, time.perf_counter() - start)
-    x = np.asarray(sol["x"]).ravel()
-    g = np.asarray(sol["g"]).ravel()
+        x, g, stats = _solve(program, (st, sizes), (x0, lbx, ubx, lbg, ubg, p), motion, L)
     feasible = bool(np.all(np.maximum(g - ubg, lbg - g) <= 1e-8))
     # An iteration limit with every constraint met leaves a valid path, not proven most likely:
     # the status says so, and verification checks the path as any other.
     if not stats.success and not (feasible and stats.status == "Maximum_Iterations_Exceeded"):
         why = _worst_group(g, lbg, ubg, sizes)
         raise SolverError(
-            f"no path meets the goals: IPOPT returned {stats.status} after {stats.iterations} "
+            f"no path meets the goals: the solver returned {stats.status} after {stats.iterations} "
             f"iterations; the most violated constraints are {why}",
             status=stats.status,
         )
@@ -122,6 +134,48 @@ def refine_path(
     w = x[:n_w]
     phases = np.clip(x[n_w : n_w + n_g], 0.0, 1.0)
     return motion.replaced(weights=w, goal_phases=phases, stats={**motion.stats, "path": stats})
+
+
+def _solve(
+    program: PathProgram,
+    structure: tuple[PathStructure, dict[str, int]],
+    data: tuple[np.ndarray, ...],
+    motion: Motion,
+    L: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, SolverStats]:
+    """The program solved: by SQP with clearance rows, else (or where the SQP fails) by IPOPT.
+
+    The SQP (:mod:`phasemp.generation.path_sqp`) works in whitened weights (an invertible
+    factor ``L`` of ``cov_w``) and on goals at fixed phases (a free phase's steps, which cost
+    nothing in the objective, zigzagged in its trust region); ``st.sqp`` says whether it
+    applies. A point where it finds that no step reduces the largest
+    violation is reported with IPOPT's status for it (``Infeasible_Problem_Detected``).
+
+    Returns:
+        The variables, the constraints there and the statistics.
+    """
+    st, sizes = structure
+    x0, lbx, ubx, lbg, ubg, p = data
+    start = time.perf_counter()
+    if st.sqp:
+        n_q = motion.robot.n_q
+        keep = np.setdiff1d(np.arange(lbg.size), tie_rows(n_q, st))
+        rest = np.arange(sizes["goals"], sizes["goals"] + sizes["rest"])  # rest, start, ties
+        rows = (keep, np.isin(keep, rest))
+        layout = path_layout(n_q, st.n_basis, st.width, st.goals, st.grid, rows)
+        functions = PathFunctions(program.constraint_functions, p)
+        bounds = (lbx, ubx, lbg, ubg)
+        result = sqp_path(functions, layout, x0, bounds, (motion.promp.mean_w_, L))
+        if result.converged or result.status == "infeasible":
+            g = functions.constraints(result.x)
+            seconds = time.perf_counter() - start
+            status = "Solve_Succeeded" if result.converged else "Infeasible_Problem_Detected"
+            stats = SolverStats(status, result.steps, seconds, result.converged, "sqp")
+            return result.x, g, stats
+    solver = program.ipopt
+    sol = solver(x0=x0, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg, p=p)
+    stats = SolverStats.from_casadi(solver, time.perf_counter() - start)
+    return np.asarray(sol["x"]).ravel(), np.asarray(sol["g"]).ravel(), stats
 
 
 def _goal_key(motion: Motion, goal: JointViaPoint | CartesianViaPoint) -> tuple[Any, ...]:
@@ -234,13 +288,14 @@ def _check_goals_clear(motion: Motion) -> None:
 
 
 def _near_pairs(
-    motion: Motion, spheres: Any, grid: int, clearance: float, horizon: float
-) -> tuple[tuple[int, int], ...]:
+    motion: Motion, spheres: Any, grid: int, clearances: np.ndarray, horizon: float
+) -> tuple[tuple[int, tuple[int, int]], ...]:
     """Self-collision sphere pairs within ``horizon`` [m] of their clearance on the warm start.
 
-    A pair whose spheres come nearer than the clearance on the learned mean (a demonstrated,
-    collision-free motion) is an artefact of the spheres, not a collision: it is left to the
-    exact check.
+    Each as (its index in ``spheres.pairs``, its two sphere indices); ``clearances`` holds each
+    sphere pair's clearance, (n_p,) [m]. A pair whose spheres come nearer than its clearance on
+    the learned mean (a demonstrated, collision-free motion) is an artefact of the spheres, not
+    a collision: it is left to the exact check.
     """
     if not spheres.pairs.size:
         return ()
@@ -248,8 +303,8 @@ def _near_pairs(
     model = motion.promp.with_weight_distribution(motion.weights, motion.promp.cov_w_)
     warm = _pair_gaps(motion, spheres, model.mean(phases))
     prior = _pair_gaps(motion, spheres, motion.promp.mean(phases))
-    near = np.flatnonzero((warm < clearance + horizon) & (prior >= clearance))
-    return tuple((int(spheres.pairs[k, 0]), int(spheres.pairs[k, 1])) for k in near)
+    near = np.flatnonzero((warm < clearances + horizon) & (prior >= clearances))
+    return tuple((int(k), (int(spheres.pairs[k, 0]), int(spheres.pairs[k, 1]))) for k in near)
 
 
 def _near_obstacles(

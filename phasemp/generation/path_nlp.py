@@ -18,6 +18,7 @@ from __future__ import annotations
 
 from contextlib import AbstractContextManager
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Any
 
 import casadi
@@ -29,7 +30,14 @@ from phasemp.kinematics.robot import RobotModel
 from phasemp.kinematics.symbolic import fk_function, points_function
 from phasemp.learning.basis import GaussianBasis
 
-__all__ = ["OBSTACLE_SIZES", "PathStructure", "path_solver", "target_rows"]
+__all__ = [
+    "OBSTACLE_SIZES",
+    "PathProgram",
+    "PathStructure",
+    "path_solver",
+    "target_rows",
+    "tie_rows",
+]
 
 # Parameters per obstacle kind: sphere (centre, radius + clearance), box (centre, vec(R),
 # half extents, clearance), capsule (start, end, radius + clearance).
@@ -58,6 +66,10 @@ class PathStructure:
         spheres: Link spheres as (joint, centre x, y, z, radius) rows.
         pairs: Sphere index pairs kept apart.
         options: Extra IPOPT options, sorted.
+        sqp: Whether the program is solved by sequential QPs (clearance rows, goals at fixed
+            phases, an invertible ``cov_w``); IPOPT is then the fallback (with the exact
+            Hessian: a limited-memory one built in 1.5 s against 3.7 s on the Panda with a
+            sphere, but failed in step computation where the SQP had failed).
     """
 
     n_basis: int
@@ -70,14 +82,64 @@ class PathStructure:
     spheres: tuple[tuple[float, ...], ...]
     pairs: tuple[tuple[int, int], ...]
     options: tuple[tuple[str, Any], ...]
+    sqp: bool = False
+
+
+def tie_rows(n_q: int, st: PathStructure) -> np.ndarray:
+    """Indices of the rows of ``g`` that tie a configuration variable to ``Psi w``.
+
+    The Cartesian goals' configurations (first in each Cartesian goal's rows) and the grid's
+    (last in the rest group, with clearance constraints): the rows
+    :func:`~phasemp.generation.path_sqp.sqp_path` eliminates.
+    """
+    out: list[int] = []
+    k = 0
+    for goal in st.goals:
+        if goal[0] == "joint":
+            k += len(goal[1])
+            continue
+        out.extend(range(k, k + n_q))
+        k += n_q + len(goal[2]) + len(goal[3])
+    k += 2 * n_q * st.rest + n_q * st.start
+    if st.obstacles or st.pairs:
+        out.extend(range(k, k + n_q * st.grid))
+    return np.array(out, dtype=int)
+
+
+class PathProgram:
+    """The path program of a structure: its IPOPT solver and its constraint functions.
+
+    Each is built when first asked for: the sequential QPs need only ``g`` and its Jacobian
+    (built in about a third of the time IPOPT's symbolic Hessian takes), IPOPT is then only
+    their fallback.
+
+    Args:
+        nlp: CasADi's ``{"x", "p", "f", "g"}``.
+        options: ``casadi.nlpsol`` options.
+    """
+
+    def __init__(self, nlp: dict[str, casadi.SX], options: dict[str, Any]) -> None:
+        self._nlp, self._options = nlp, options
+
+    @cached_property
+    def ipopt(self) -> casadi.Function:
+        """The IPOPT solver, ``casadi.nlpsol``."""
+        return casadi.nlpsol("refine_path", "ipopt", self._nlp, self._options)
+
+    @cached_property
+    def constraint_functions(self) -> tuple[casadi.Function, casadi.Function]:
+        """``(x, p) -> g`` and ``(x, p) -> (g, dg/dx)``."""
+        x, p, g = self._nlp["x"], self._nlp["p"], self._nlp["g"]
+        values = casadi.Function("path_g", [x, p], [g])
+        return values, casadi.Function("path_jac_g", [x, p], [g, casadi.jacobian(g, x)])
 
 
 def path_solver(
     robot: RobotModel, st: PathStructure
-) -> AbstractContextManager[tuple[casadi.Function, dict[str, int]]]:
-    """The IPOPT solver of a structure and the sizes of its constraint groups, in order.
+) -> AbstractContextManager[tuple[PathProgram, dict[str, int]]]:
+    """The program of a structure and the sizes of its constraint groups, in order.
 
-    The solver is borrowed for a with-block, one thread at a time
+    The program is borrowed for a with-block, one thread at a time
     (:func:`~phasemp.generation.solver_cache.borrowed`).
 
     Variables ``x = [w (n_q n_basis), phases (n_goals), q at the Cartesian goals (n_q each),
@@ -85,12 +147,13 @@ def path_solver(
     own configuration, so the Hessian stays a small block per configuration (posed on ``w``
     alone, a Hessian evaluation took 7 ms on the Panda, 30 ms per IPOPT iteration); parameters
     ``p = [mean_w, vec(cov_w^-1), goal targets (:func:`target_rows` per goal: position,
-    vec(rotation), or the joint value), q_start (n_q), obstacle data, pair clearances (1)]``.
+    vec(rotation), or the joint value), q_start (n_q), obstacle data, the clearance of each
+    sphere pair]``.
     """
     return borrowed(("path", robot, st), lambda: _build(robot, st))
 
 
-def _build(robot: RobotModel, st: PathStructure) -> tuple[casadi.Function, dict[str, int]]:
+def _build(robot: RobotModel, st: PathStructure) -> tuple[PathProgram, dict[str, int]]:
     n_q, nb = robot.n_q, st.n_basis
     n_w, n_g = n_q * nb, len(st.goals)
     w, phase = casadi.SX.sym("w", n_w), casadi.SX.sym("phase", n_g)
@@ -98,7 +161,7 @@ def _build(robot: RobotModel, st: PathStructure) -> tuple[casadi.Function, dict[
     targets = casadi.SX.sym("targets", target_rows(n_q), n_g)
     q_start = casadi.SX.sym("q_start", n_q)
     obstacle_p = casadi.SX.sym("obstacles", sum(OBSTACLE_SIZES[k] for k, _ in st.obstacles))
-    pair_clearance = casadi.SX.sym("pair_clearance", 1)
+    pair_clearance = casadi.SX.sym("pair_clearance", len(st.pairs))
     Wt = casadi.reshape(w, nb, n_q)  # (n_basis, n_q): column d holds joint d's weights
     groups: dict[str, list[casadi.SX]] = {"goals": [], "rest": [], "limits": []}
     groups.update(obstacles=[], pairs=[])
@@ -124,7 +187,8 @@ def _build(robot: RobotModel, st: PathStructure) -> tuple[casadi.Function, dict[
     d = w - mean
     opts: dict[str, Any] = {"print_time": False, "ipopt.print_level": 0, "ipopt.sb": "yes"}
     opts.update({"ipopt.tol": 1e-9, "ipopt.constr_viol_tol": 1e-10, "ipopt.max_iter": 500})
-    opts.update({"ipopt.mu_strategy": "adaptive", **dict(st.options)})
+    opts["ipopt.mu_strategy"] = "adaptive"
+    opts.update(dict(st.options))
     nlp = {
         "x": casadi.vertcat(w, phase, casadi.vec(Qg), casadi.vec(Qc)),
         "p": casadi.vertcat(
@@ -133,7 +197,7 @@ def _build(robot: RobotModel, st: PathStructure) -> tuple[casadi.Function, dict[
         "f": casadi.dot(d, casadi.mtimes(P, d)),
         "g": casadi.vertcat(*g),
     }
-    return casadi.nlpsol("refine_path", "ipopt", nlp, opts), sizes
+    return PathProgram(nlp, opts), sizes
 
 
 def _goal_rows(
@@ -179,27 +243,44 @@ def _clearance_rows(
     pair_clearance: casadi.SX,
     groups: dict[str, list[casadi.SX]],
 ) -> None:
-    """Squared distances minus squared clearances (>= 0) of the spheres on the grid.
+    """Squared distances minus squared clearances (>= 0) of the spheres along the grid's chords.
 
-    ``Q`` holds the grid's configurations as columns, (n_q, grid).
+    ``Q`` holds the grid's configurations as columns, (n_q, grid). The squared distance ``f``
+    to a convex set is convex with a 2-Lipschitz gradient, so on the chord from ``a`` to ``b``
+    ``f >= min(f(a), f(b)) - |b - a|^2 / 4`` (equality for a sphere passed tangentially): a row
+    ``f(c_j) - r^2 - (|c_j - c_(j-1)|^2 + |c_(j+1) - c_j|^2) / 4 >= 0`` at every grid point
+    keeps the centre clear along the chords between them, not only at the grid's phases. A
+    pair of spheres is the same for their difference against the origin.
     """
     if not (st.obstacles or st.pairs):
         return
     spheres = np.array(st.spheres, dtype=float).reshape(-1, 5)
     centres_of = points_function(robot, spheres[:, 0].astype(int), spheres[:, 1:4])
     radii = spheres[:, 4]
+    C = [centres_of(Q[:, j]) for j in range(st.grid)]  # each (3, n_spheres)
     for j in range(st.grid):
-        C = centres_of(Q[:, j])  # (3, n_spheres)
         offset = 0
         for kind, near in st.obstacles:
             data = obstacle_p[offset : offset + OBSTACLE_SIZES[kind]]
             offset += OBSTACLE_SIZES[kind]
             for s in near:
-                groups["obstacles"].append(_obstacle_gap(kind, data, C[:, s], radii[s]))
-        for a, b in st.pairs:
-            gap = C[:, a] - C[:, b]
-            reach = radii[a] + radii[b] + pair_clearance
-            groups["pairs"].append(casadi.dot(gap, gap) - reach**2)
+                room = _chords(st.grid, j, lambda k, s=s: C[k][:, s])
+                groups["obstacles"].append(_obstacle_gap(kind, data, C[j][:, s], radii[s]) - room)
+        for i, (a, b) in enumerate(st.pairs):
+            room = _chords(st.grid, j, lambda k, a=a, b=b: C[k][:, a] - C[k][:, b])
+            gap = C[j][:, a] - C[j][:, b]
+            reach = radii[a] + radii[b] + pair_clearance[i]
+            groups["pairs"].append(casadi.dot(gap, gap) - reach**2 - room)
+
+
+def _chords(grid: int, j: int, point: Any) -> casadi.SX:
+    """A quarter of the squared chords from grid point ``j`` to its neighbours."""
+    out = casadi.SX(0.0)
+    for k in (j - 1, j + 1):
+        if 0 <= k < grid:
+            chord = point(k) - point(j)
+            out += casadi.dot(chord, chord) / 4.0
+    return out
 
 
 def _obstacle_gap(kind: str, data: casadi.SX, c: casadi.SX, r: float) -> casadi.SX:

@@ -17,12 +17,15 @@ class SolverStats:
         iterations: Number of iterations.
         solve_time: Wall time of the solve (problem construction excluded), in [s].
         success: Whether the solver reported success.
+        solver: Which solver: ``"ipopt"``, or ``"sqp"`` for the path program's sequential QPs
+            (:mod:`phasemp.generation.path_sqp`, which report IPOPT's status strings).
     """
 
     status: str
     iterations: int
     solve_time: float
     success: bool
+    solver: str = "ipopt"
 
     @classmethod
     def from_casadi(cls, solver: Any, solve_time: float) -> SolverStats:

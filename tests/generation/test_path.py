@@ -7,6 +7,7 @@ import pytest
 
 from phasemp.errors import InvalidParameterError, SolverError
 from phasemp.generation import condition_goals, new_motion, refine_path
+from phasemp.kinematics.obstacles import Sphere
 from phasemp.via_points import CartesianViaPoint, JointViaPoint
 
 
@@ -70,3 +71,17 @@ def test_bad_settings_raise(hook, panda):
     for kwargs in ({"grid": 1}, {"inflation": -0.1}):
         with pytest.raises(InvalidParameterError):
             refine_path(motion, **kwargs)
+
+
+def test_with_an_obstacle_the_sqp_meets_every_row_and_matches_ipopt(hook, panda):
+    """The sequential QPs end where IPOPT ends on the same program, every row met."""
+    phase = 0.7
+    target = panda.frame_position(hook.mean([0.5])[0]) + [0.05, 0.0, -0.03]
+    obstacle = Sphere(panda.frame_position(hook.mean([phase])[0]), 0.03)
+    by_sqp = _path(hook, panda, [CartesianViaPoint(0.5, position=target)], obstacles=[obstacle])
+    # A free phase in bounds too narrow to matter makes the same program one for IPOPT.
+    pinned = CartesianViaPoint(0.5, position=target, phase_bounds=(0.5, 0.5 + 1e-12))
+    by_ipopt = _path(hook, panda, [pinned], obstacles=[obstacle])
+    assert by_sqp.stats["path"].solver == "sqp" and by_ipopt.stats["path"].solver == "ipopt"
+    assert by_sqp.goal_residuals()[0, 0] <= 1e-8
+    assert by_sqp.mahalanobis == pytest.approx(by_ipopt.mahalanobis, rel=1e-5)

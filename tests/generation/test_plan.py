@@ -106,6 +106,9 @@ def test_an_obstacle_on_the_mean_path_is_avoided_by_the_margin(hook, panda, loop
     assert clearance.obstacle_distances[0] >= 0.02
     assert avoided.mahalanobis > free.mahalanobis  # the detour costs likelihood
     _assert_executable(avoided)
+    # Spheres that cover the exact check's hulls and rows that cover the chords between the
+    # grid's phases: the exact check passes on the first solve, by the sequential QPs.
+    assert avoided.rounds == 0 and avoided.stats["path"].solver == "sqp"
 
 
 @pytest.mark.parametrize("kind", ["Box", "Capsule"])
@@ -120,6 +123,7 @@ def test_boxes_and_capsules_on_the_mean_path_are_avoided_too(hook, panda, loop, 
     assert free.replaced(obstacles=(obstacle,)).check(RATE).clearance.min_distance < 0.0
     avoided = plan(hook, panda, [loop], obstacles=[obstacle])
     assert avoided.check(RATE).clearance.obstacle_distances[0] >= avoided.margin
+    assert avoided.rounds == 0
 
 
 def test_an_obstacle_off_the_path_changes_nothing(hook, panda, loop, free):

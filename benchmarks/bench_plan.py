@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).parent))
-from _timing import NOISE_NOTE, median_seconds  # noqa: E402
+from _timing import NOISE_NOTE, interleaved_ratio, median_seconds  # noqa: E402
 
 from phasemp.generation import (  # noqa: E402
     condition_goals,
@@ -55,21 +55,34 @@ def main() -> None:
     def run() -> object:
         return plan(promp, robot, [loop], obstacles=[sphere])
 
-    seconds = median_seconds(run, REPEATS)
-    free_seconds = median_seconds(lambda: plan(promp, robot, [loop]), REPEATS)
+    seconds, free_seconds, ratio = interleaved_ratio(
+        run, lambda: plan(promp, robot, [loop]), REPEATS
+    )
     print(
         f"  plan with the sphere (target <= 100 ms): median {1e3 * seconds:.0f} ms after the "
         f"first call; first call {1e3 * first:.0f} ms (the first plan of the session, without "
         f"the sphere, {1e3 * first_free:.0f} ms with the solvers' builds)"
     )
-    print(f"  plan without the sphere: median {1e3 * free_seconds:.0f} ms")
+    print(
+        f"  plan without the sphere: median {1e3 * free_seconds:.0f} ms; with / without, "
+        f"timed in alternation: {ratio:.2f}"
+    )
+    path = motion.stats["path"]
+    print(
+        f"  with the sphere: path by {path.solver} in {path.iterations} steps "
+        f"({path.status}), {motion.rounds} refinement rounds after verification, duration "
+        f"{motion.duration:.2f} s (without: {free.duration:.2f} s, path by "
+        f"{free.stats['path'].solver} in {free.stats['path'].iterations} steps)"
+    )
     steps = _steps(promp, robot, loop, sphere)
     print(
         "  steps with the sphere, medians: "
         + ", ".join(f"{k} {1e3 * v:.1f} ms" for k, v in steps.items())
     )
-    check_seconds = median_seconds(lambda: motion.check(RATE), REPEATS)
-    limits_seconds = median_seconds(lambda: motion.check_limits(RATE), REPEATS)
+    # A motion keeps the samples of its last check: each run checks a fresh copy, so that
+    # the sampling is timed too.
+    check_seconds = median_seconds(lambda: motion.replaced().check(RATE), REPEATS)
+    limits_seconds = median_seconds(lambda: motion.replaced().check_limits(RATE), REPEATS)
     check = motion.check(RATE)
     print(
         f"  1 kHz verification of {motion.times(RATE).size} samples (target <= 20 ms): "
@@ -78,7 +91,7 @@ def main() -> None:
         f"{len(check.clearance.pair_distances)} pairs)"
     )
     free_checked = free.replaced(obstacles=(sphere,))
-    free_check_seconds = median_seconds(lambda: free_checked.check(RATE), REPEATS)
+    free_check_seconds = median_seconds(lambda: free_checked.replaced().check(RATE), REPEATS)
     print(
         f"  the same verification of the motion planned without the sphere, against it: "
         f"{free_checked.times(RATE).size} samples, median {1e3 * free_check_seconds:.1f} ms"
@@ -105,7 +118,7 @@ def _steps(promp: ProMP, robot, loop, sphere) -> dict[str, float]:
         "conditioning": median_seconds(lambda: condition_goals(motion), REPEATS),
         "path (IPOPT)": median_seconds(lambda: refine_path(conditioned), REPEATS),
         "timing with its 1 kHz limit check": median_seconds(lambda: refine_timing(path), REPEATS),
-        "verification": median_seconds(lambda: timed.check(RATE), REPEATS),
+        "verification": median_seconds(lambda: timed.replaced().check(RATE), REPEATS),
     }
 
 

@@ -116,7 +116,7 @@ def _steps(promp: ProMP, robot, loop, sphere) -> dict[str, float]:
     timed = refine_timing(path)
     return {
         "conditioning": median_seconds(lambda: condition_goals(motion), REPEATS),
-        "path (IPOPT)": median_seconds(lambda: refine_path(conditioned), REPEATS),
+        "path": median_seconds(lambda: refine_path(conditioned), REPEATS),
         "timing with its 1 kHz limit check": median_seconds(lambda: refine_timing(path), REPEATS),
         "verification": median_seconds(lambda: timed.replaced().check(RATE), REPEATS),
     }

@@ -40,6 +40,8 @@ from phasemp.via_points import CartesianViaPoint, JointViaPoint
 
 __all__ = ["refine_path"]
 
+_SOLVER_NAMES = {"ipopt": "IPOPT", "sqp": "the SQP (DAQP)"}
+
 
 @one_blas_thread
 def refine_path(
@@ -126,8 +128,8 @@ def refine_path(
     if not stats.success and not (feasible and stats.status == "Maximum_Iterations_Exceeded"):
         why = _worst_group(g, lbg, ubg, sizes)
         raise SolverError(
-            f"no path meets the goals: the solver returned {stats.status} after {stats.iterations} "
-            f"iterations; the most violated constraints are {why}",
+            f"no path meets the goals: {_SOLVER_NAMES[stats.solver]} returned {stats.status} after "
+            f"{stats.iterations} iterations; the most violated constraints are {why}",
             status=stats.status,
         )
     n_w, n_g = promp.n_weights, len(motion.goals)

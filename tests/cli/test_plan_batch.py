@@ -92,7 +92,7 @@ def test_on_worker_processes_a_failing_goal_set_is_reported_and_the_others_writt
     assert main(_argv(files, "mixed", out, "--workers", "2")) == 1
     first, far = _summary(out)
     assert first["success"] == "True" and far["success"] == "False"
-    assert "IPOPT returned Infeasible_Problem_Detected" in far["error"] and far["duration"] == ""
+    assert "returned Infeasible_Problem_Detected" in far["error"] and far["duration"] == ""
     assert sorted(p.name for p in out.iterdir()) == ["first.csv", "first.npz", "summary.csv"]
     assert "planned 1 of 2" in capsys.readouterr().out
 

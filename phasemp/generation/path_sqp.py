@@ -37,6 +37,7 @@ _PENALTY = 1e4  # weight of the worst violation per unit of the objective at the
 _MAX_WEIGHT = 1e14  # largest weight, per unit of the objective at the start
 _STALL = 10  # steps over which a violation that does not fall means infeasible
 _RADIUS = 10.0  # initial trust region of the whitened weights
+_MIN_RADIUS = 1e-2  # smallest trust region after an accepted step
 _FEASIBLE = 1e-10  # largest constraint violation of a converged point (m, rad or m^2)
 _STILL = 1e-9  # largest relative merit decrease the model predicts at a converged point
 
@@ -104,7 +105,9 @@ def sqp_path(
     x, g, A = _linearised(functions, layout, mean + L @ z, phases, L)
     scale = 1.0 + float(z @ z)
     weight, radius = _PENALTY * scale, float(_RADIUS)
-    B = np.diag(np.r_[np.full(n_w, 2.0), np.full(n_g, 2e-6)])  # the objective's Hessian
+    # The objective's Hessian; the phases (fixed here, their steps bounded to 0) get the same
+    # curvature (a near-zero one made the QP too ill-conditioned for DAQP).
+    B = 2.0 * np.eye(n_w + n_g)
     history: list[float] = []  # the largest violation after each accepted step
     for step in range(1, _MAX_STEPS + 1):
         if _stalled(history):
@@ -143,7 +146,9 @@ def sqp_path(
             continue
         step_size = float(np.abs(d).max())
         grow = before - after > 0.75 * predicted and step_size > 0.5 * radius
-        radius = 4.0 * radius if grow else max(2.0 * step_size, 1e-9)
+        # (a trust region far smaller than the step it allows made the QP degenerate for DAQP:
+        # more active bounds and equalities than variables)
+        radius = 4.0 * radius if grow else max(2.0 * step_size, _MIN_RADIUS)
         z, phases = z + dz, phases + d[n_w:]
         x, g, A = _linearised(functions, layout, mean + L @ z, phases, L)
         history.append(_violation(g, lo, hi))

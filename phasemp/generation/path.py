@@ -21,6 +21,7 @@ import numpy as np
 
 from phasemp.errors import InvalidParameterError, SolverError
 from phasemp.generation.motion import Motion
+from phasemp.generation.path_functions import PathFunctions
 from phasemp.generation.path_nlp import (
     OBSTACLE_SIZES,
     PathProgram,
@@ -29,10 +30,11 @@ from phasemp.generation.path_nlp import (
     target_rows,
     tie_rows,
 )
-from phasemp.generation.path_sqp import PathFunctions, path_layout, sqp_path
+from phasemp.generation.path_selection import near_obstacles, near_pairs
+from phasemp.generation.path_sqp import path_layout, sqp_path
 from phasemp.generation.solver_cache import cached
 from phasemp.generation.solver_stats import SolverStats
-from phasemp.kinematics.collision import joint_frames, link_spheres
+from phasemp.kinematics.collision import link_spheres
 from phasemp.kinematics.obstacles import Box, Capsule, Obstacle, Sphere
 from phasemp.learning.covariance import covariance_factor
 from phasemp.threads import one_blas_thread
@@ -85,7 +87,7 @@ def refine_path(
     spheres = cached(("link spheres", robot), lambda: link_spheres(robot))
     clearance = motion.margin + float(inflation)
     pair_clearances = motion.self_margins()[spheres.pair_owners] + float(inflation)
-    pairs = _near_pairs(motion, spheres, int(grid), pair_clearances, pair_horizon)
+    pairs = near_pairs(motion, spheres, int(grid), pair_clearances, pair_horizon)
     st = PathStructure(
         promp.basis.n_basis,
         promp.basis.width,
@@ -93,7 +95,7 @@ def refine_path(
         tuple(_goal_key(motion, goal) for goal in motion.goals),
         motion.rest,
         motion.start is not None,
-        _near_obstacles(motion, spheres, int(grid), clearance, pair_horizon),
+        near_obstacles(motion, spheres, int(grid), clearance, pair_horizon),
         tuple(
             (float(j), *c, r)
             for j, c, r in zip(spheres.joints, spheres.centers, spheres.radii, strict=True)
@@ -287,53 +289,3 @@ def _check_goals_clear(motion: Motion) -> None:
                     "obstacle covers the goal",
                     status="infeasible",
                 )
-
-
-def _near_pairs(
-    motion: Motion, spheres: Any, grid: int, clearances: np.ndarray, horizon: float
-) -> tuple[tuple[int, tuple[int, int]], ...]:
-    """Self-collision sphere pairs within ``horizon`` [m] of their clearance on the warm start.
-
-    Each as (its index in ``spheres.pairs``, its two sphere indices); ``clearances`` holds each
-    sphere pair's clearance, (n_p,) [m]. A pair whose spheres come nearer than its clearance on
-    the learned mean (a demonstrated, collision-free motion) is an artefact of the spheres, not
-    a collision: it is left to the exact check.
-    """
-    if not spheres.pairs.size:
-        return ()
-    phases = np.linspace(0.0, 1.0, grid)
-    model = motion.promp.with_weight_distribution(motion.weights, motion.promp.cov_w_)
-    warm = _pair_gaps(motion, spheres, model.mean(phases))
-    prior = _pair_gaps(motion, spheres, motion.promp.mean(phases))
-    near = np.flatnonzero((warm < clearances + horizon) & (prior >= clearances))
-    return tuple((int(k), (int(spheres.pairs[k, 0]), int(spheres.pairs[k, 1]))) for k in near)
-
-
-def _near_obstacles(
-    motion: Motion, spheres: Any, grid: int, clearance: float, horizon: float
-) -> tuple[tuple[str, tuple[int, ...]], ...]:
-    """Per obstacle its kind and the moving spheres within ``horizon`` of its clearance."""
-    if not motion.obstacles:
-        return ()
-    model = motion.promp.with_weight_distribution(motion.weights, motion.promp.cov_w_)
-    centres = _centres(motion, spheres, model.mean(np.linspace(0.0, 1.0, grid)))
-    out = []
-    for obstacle in motion.obstacles:
-        gaps = obstacle.distance(centres).min(axis=0) - spheres.radii
-        near = np.flatnonzero((gaps < clearance + horizon + 0.1) & (spheres.joints > 0))
-        out.append((type(obstacle).__name__, tuple(int(k) for k in near)))
-    return tuple(out)
-
-
-def _centres(motion: Motion, spheres: Any, q: np.ndarray) -> np.ndarray:
-    """Sphere centres in the world for configurations q (n, n_q): (n, n_spheres, 3) [m]."""
-    F = joint_frames(motion.robot, q)[:, spheres.joints]  # (n, n_s, 4, 4)
-    return np.einsum("gsij,sj->gsi", F[..., :3, :3], spheres.centers) + F[..., :3, 3]
-
-
-def _pair_gaps(motion: Motion, spheres: Any, q: np.ndarray) -> np.ndarray:
-    """Smallest distance between the spheres of each pair over configurations q (n, n_q)."""
-    centres = _centres(motion, spheres, q)
-    a, b = spheres.pairs[:, 0], spheres.pairs[:, 1]
-    gaps = np.linalg.norm(centres[:, a] - centres[:, b], axis=2)
-    return np.asarray((gaps - spheres.radii[a] - spheres.radii[b]).min(axis=0))

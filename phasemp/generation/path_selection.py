@@ -1,0 +1,70 @@
+"""Which link spheres and sphere pairs enter the path program: those near on the warm start.
+
+docs/design.md, "Motions a robot executes". A sphere enters an obstacle's clearance rows where
+it comes within a horizon of the obstacle on the warm start (the conditioned mean), a sphere
+pair where it comes within a horizon of its clearance; the exact check afterwards catches
+anything the selection left out.
+
+Internal API of :mod:`phasemp.generation` (not re-exported).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from phasemp.generation.motion import Motion
+from phasemp.kinematics.collision import joint_frames
+
+__all__ = ["near_obstacles", "near_pairs"]
+
+
+def near_pairs(
+    motion: Motion, spheres: Any, grid: int, clearances: np.ndarray, horizon: float
+) -> tuple[tuple[int, tuple[int, int]], ...]:
+    """Self-collision sphere pairs within ``horizon`` [m] of their clearance on the warm start.
+
+    Each as (its index in ``spheres.pairs``, its two sphere indices); ``clearances`` holds each
+    sphere pair's clearance, (n_p,) [m]. A pair whose spheres come nearer than its clearance on
+    the learned mean (a demonstrated, collision-free motion) is an artefact of the spheres, not
+    a collision: it is left to the exact check.
+    """
+    if not spheres.pairs.size:
+        return ()
+    phases = np.linspace(0.0, 1.0, grid)
+    model = motion.promp.with_weight_distribution(motion.weights, motion.promp.cov_w_)
+    warm = _pair_gaps(motion, spheres, model.mean(phases))
+    prior = _pair_gaps(motion, spheres, motion.promp.mean(phases))
+    near = np.flatnonzero((warm < clearances + horizon) & (prior >= clearances))
+    return tuple((int(k), (int(spheres.pairs[k, 0]), int(spheres.pairs[k, 1]))) for k in near)
+
+
+def near_obstacles(
+    motion: Motion, spheres: Any, grid: int, clearance: float, horizon: float
+) -> tuple[tuple[str, tuple[int, ...]], ...]:
+    """Per obstacle its kind and the moving spheres within ``horizon`` of its clearance."""
+    if not motion.obstacles:
+        return ()
+    model = motion.promp.with_weight_distribution(motion.weights, motion.promp.cov_w_)
+    centres = _centres(motion, spheres, model.mean(np.linspace(0.0, 1.0, grid)))
+    out = []
+    for obstacle in motion.obstacles:
+        gaps = obstacle.distance(centres).min(axis=0) - spheres.radii
+        near = np.flatnonzero((gaps < clearance + horizon + 0.1) & (spheres.joints > 0))
+        out.append((type(obstacle).__name__, tuple(int(k) for k in near)))
+    return tuple(out)
+
+
+def _centres(motion: Motion, spheres: Any, q: np.ndarray) -> np.ndarray:
+    """Sphere centres in the world for configurations q (n, n_q): (n, n_spheres, 3) [m]."""
+    F = joint_frames(motion.robot, q)[:, spheres.joints]  # (n, n_s, 4, 4)
+    return np.einsum("gsij,sj->gsi", F[..., :3, :3], spheres.centers) + F[..., :3, 3]
+
+
+def _pair_gaps(motion: Motion, spheres: Any, q: np.ndarray) -> np.ndarray:
+    """Smallest distance between the spheres of each pair over configurations q (n, n_q)."""
+    centres = _centres(motion, spheres, q)
+    a, b = spheres.pairs[:, 0], spheres.pairs[:, 1]
+    gaps = np.linalg.norm(centres[:, a] - centres[:, b], axis=2)
+    return np.asarray((gaps - spheres.radii[a] - spheres.radii[b]).min(axis=0))

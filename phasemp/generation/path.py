@@ -14,21 +14,35 @@ from __future__ import annotations
 
 import time
 from collections.abc import Mapping
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
 
 from phasemp.errors import InvalidParameterError, SolverError
 from phasemp.generation.motion import Motion
-from phasemp.generation.path_nlp import OBSTACLE_SIZES, PathStructure, path_solver, target_rows
+from phasemp.generation.path_functions import PathFunctions
+from phasemp.generation.path_nlp import (
+    OBSTACLE_SIZES,
+    PathProgram,
+    PathStructure,
+    path_solver,
+    target_rows,
+    tie_rows,
+)
+from phasemp.generation.path_selection import near_obstacles, near_pairs
+from phasemp.generation.path_sqp import path_layout, sqp_path
+from phasemp.generation.solver_cache import cached
 from phasemp.generation.solver_stats import SolverStats
-from phasemp.kinematics.collision import joint_frames, link_spheres
+from phasemp.kinematics.collision import link_spheres
 from phasemp.kinematics.obstacles import Box, Capsule, Obstacle, Sphere
 from phasemp.learning.covariance import covariance_factor
 from phasemp.threads import one_blas_thread
 from phasemp.via_points import CartesianViaPoint, JointViaPoint
 
 __all__ = ["refine_path"]
+
+_SOLVER_NAMES = {"ipopt": "IPOPT", "sqp": "the SQP (DAQP)"}
 
 
 @one_blas_thread
@@ -70,9 +84,10 @@ def refine_path(
         )
     _check_goals_clear(motion)
     robot, promp = motion.robot, motion.promp
-    spheres = link_spheres(robot)
+    spheres = cached(("link spheres", robot), lambda: link_spheres(robot))
     clearance = motion.margin + float(inflation)
-    pairs = _near_pairs(motion, spheres, int(grid), clearance, pair_horizon)
+    pair_clearances = motion.self_margins()[spheres.pair_owners] + float(inflation)
+    pairs = near_pairs(motion, spheres, int(grid), pair_clearances, pair_horizon)
     st = PathStructure(
         promp.basis.n_basis,
         promp.basis.width,
@@ -80,15 +95,20 @@ def refine_path(
         tuple(_goal_key(motion, goal) for goal in motion.goals),
         motion.rest,
         motion.start is not None,
-        _near_obstacles(motion, spheres, int(grid), clearance, pair_horizon),
+        near_obstacles(motion, spheres, int(grid), clearance, pair_horizon),
         tuple(
             (float(j), *c, r)
             for j, c, r in zip(spheres.joints, spheres.centers, spheres.radii, strict=True)
         ),
-        pairs,
+        tuple(pair for _, pair in pairs),
         tuple(sorted((solver_options or {}).items())),
     )
     L = covariance_factor(promp.cov_w_)
+    singular = np.linalg.svd(L, compute_uv=False)
+    fixed = all(g.phase_bounds is None for g in motion.goals)
+    st = replace(
+        st, sqp=bool(st.obstacles or st.pairs) and fixed and singular.min() > 1e-12 * singular.max()
+    )
     L_inv = np.linalg.pinv(L)
     p = np.concatenate(
         [
@@ -97,31 +117,69 @@ def refine_path(
             _targets(motion).ravel(order="F"),
             np.zeros(robot.n_q) if motion.start is None else motion.start,
             _obstacle_data(motion.obstacles, clearance),
-            [clearance],
+            pair_clearances[[k for k, _ in pairs]],
         ]
     )
     lbx, ubx, x0 = _variables(motion, st)
-    with path_solver(robot, st) as (solver, sizes):
+    with path_solver(robot, st) as (program, sizes):
         lbg, ubg = _constraint_bounds(motion, sizes, int(grid), float(position_margin))
-        start = time.perf_counter()
-        sol = solver(x0=x0, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg, p=p)
-        stats = SolverStats.from_casadi(solver, time.perf_counter() - start)
-    x = np.asarray(sol["x"]).ravel()
-    g = np.asarray(sol["g"]).ravel()
+        x, g, stats = _solve(program, (st, sizes), (x0, lbx, ubx, lbg, ubg, p), motion, L)
     feasible = bool(np.all(np.maximum(g - ubg, lbg - g) <= 1e-8))
     # An iteration limit with every constraint met leaves a valid path, not proven most likely:
     # the status says so, and verification checks the path as any other.
     if not stats.success and not (feasible and stats.status == "Maximum_Iterations_Exceeded"):
         why = _worst_group(g, lbg, ubg, sizes)
         raise SolverError(
-            f"no path meets the goals: IPOPT returned {stats.status} after {stats.iterations} "
-            f"iterations; the most violated constraints are {why}",
+            f"no path meets the goals: {_SOLVER_NAMES[stats.solver]} returned {stats.status} after "
+            f"{stats.iterations} iterations; the most violated constraints are {why}",
             status=stats.status,
         )
     n_w, n_g = promp.n_weights, len(motion.goals)
     w = x[:n_w]
     phases = np.clip(x[n_w : n_w + n_g], 0.0, 1.0)
     return motion.replaced(weights=w, goal_phases=phases, stats={**motion.stats, "path": stats})
+
+
+def _solve(
+    program: PathProgram,
+    structure: tuple[PathStructure, dict[str, int]],
+    data: tuple[np.ndarray, ...],
+    motion: Motion,
+    L: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, SolverStats]:
+    """The program solved: by SQP with clearance rows, else (or where the SQP fails) by IPOPT.
+
+    The SQP (:mod:`phasemp.generation.path_sqp`) works in whitened weights (an invertible
+    factor ``L`` of ``cov_w``) and on goals at fixed phases (a free phase's steps, which cost
+    nothing in the objective, zigzagged in its trust region); ``st.sqp`` says whether it
+    applies. A point where it finds that no step reduces the largest
+    violation is reported with IPOPT's status for it (``Infeasible_Problem_Detected``).
+
+    Returns:
+        The variables, the constraints there and the statistics.
+    """
+    st, sizes = structure
+    x0, lbx, ubx, lbg, ubg, p = data
+    start = time.perf_counter()
+    if st.sqp:
+        n_q = motion.robot.n_q
+        keep = np.setdiff1d(np.arange(lbg.size), tie_rows(n_q, st))
+        rest = np.arange(sizes["goals"], sizes["goals"] + sizes["rest"])  # rest, start, ties
+        rows = (keep, np.isin(keep, rest))
+        layout = path_layout(n_q, st.n_basis, st.width, st.goals, st.grid, rows)
+        functions = PathFunctions(program.constraint_functions, p)
+        bounds = (lbx, ubx, lbg, ubg)
+        result = sqp_path(functions, layout, x0, bounds, (motion.promp.mean_w_, L))
+        if result.converged or result.status == "infeasible":
+            g = functions.constraints(result.x)
+            seconds = time.perf_counter() - start
+            status = "Solve_Succeeded" if result.converged else "Infeasible_Problem_Detected"
+            stats = SolverStats(status, result.steps, seconds, result.converged, "sqp")
+            return result.x, g, stats
+    solver = program.ipopt
+    sol = solver(x0=x0, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg, p=p)
+    stats = SolverStats.from_casadi(solver, time.perf_counter() - start)
+    return np.asarray(sol["x"]).ravel(), np.asarray(sol["g"]).ravel(), stats
 
 
 def _goal_key(motion: Motion, goal: JointViaPoint | CartesianViaPoint) -> tuple[Any, ...]:
@@ -231,52 +289,3 @@ def _check_goals_clear(motion: Motion) -> None:
                     "obstacle covers the goal",
                     status="infeasible",
                 )
-
-
-def _near_pairs(
-    motion: Motion, spheres: Any, grid: int, clearance: float, horizon: float
-) -> tuple[tuple[int, int], ...]:
-    """Self-collision sphere pairs within ``horizon`` [m] of their clearance on the warm start.
-
-    A pair whose spheres come nearer than the clearance on the learned mean (a demonstrated,
-    collision-free motion) is an artefact of the spheres, not a collision: it is left to the
-    exact check.
-    """
-    if not spheres.pairs.size:
-        return ()
-    phases = np.linspace(0.0, 1.0, grid)
-    model = motion.promp.with_weight_distribution(motion.weights, motion.promp.cov_w_)
-    warm = _pair_gaps(motion, spheres, model.mean(phases))
-    prior = _pair_gaps(motion, spheres, motion.promp.mean(phases))
-    near = np.flatnonzero((warm < clearance + horizon) & (prior >= clearance))
-    return tuple((int(spheres.pairs[k, 0]), int(spheres.pairs[k, 1])) for k in near)
-
-
-def _near_obstacles(
-    motion: Motion, spheres: Any, grid: int, clearance: float, horizon: float
-) -> tuple[tuple[str, tuple[int, ...]], ...]:
-    """Per obstacle its kind and the moving spheres within ``horizon`` of its clearance."""
-    if not motion.obstacles:
-        return ()
-    model = motion.promp.with_weight_distribution(motion.weights, motion.promp.cov_w_)
-    centres = _centres(motion, spheres, model.mean(np.linspace(0.0, 1.0, grid)))
-    out = []
-    for obstacle in motion.obstacles:
-        gaps = obstacle.distance(centres).min(axis=0) - spheres.radii
-        near = np.flatnonzero((gaps < clearance + horizon + 0.1) & (spheres.joints > 0))
-        out.append((type(obstacle).__name__, tuple(int(k) for k in near)))
-    return tuple(out)
-
-
-def _centres(motion: Motion, spheres: Any, q: np.ndarray) -> np.ndarray:
-    """Sphere centres in the world for configurations q (n, n_q): (n, n_spheres, 3) [m]."""
-    F = joint_frames(motion.robot, q)[:, spheres.joints]  # (n, n_s, 4, 4)
-    return np.einsum("gsij,sj->gsi", F[..., :3, :3], spheres.centers) + F[..., :3, 3]
-
-
-def _pair_gaps(motion: Motion, spheres: Any, q: np.ndarray) -> np.ndarray:
-    """Smallest distance between the spheres of each pair over configurations q (n, n_q)."""
-    centres = _centres(motion, spheres, q)
-    a, b = spheres.pairs[:, 0], spheres.pairs[:, 1]
-    gaps = np.linalg.norm(centres[:, a] - centres[:, b], axis=2)
-    return np.asarray((gaps - spheres.radii[a] - spheres.radii[b]).min(axis=0))

@@ -23,107 +23,156 @@ __all__ = ["LinkSpheres", "joint_frames", "link_spheres"]
 
 @dataclass(frozen=True, eq=False)
 class LinkSpheres:
-    """Spheres covering the robot's collision geometry, grouped by the joint that moves them.
+    """Spheres covering the robot's collision geometries, each moved by its geometry's joint.
 
     Attributes:
         joints: Index of each sphere's joint in ``robot.model`` (0: fixed to the world), (n_s,).
         centers: Centre of each sphere in its joint's frame, shape (n_s, 3), in [m].
         radii: Radius of each sphere, shape (n_s,), in [m].
-        pairs: Sphere index pairs of the self-collision pairs the SRDF enables, shape (n_p, 2).
+        geometries: Index of the collision geometry each sphere covers, (n_s,).
+        pairs: Sphere index pairs of the self-collision pairs the SRDF enables, shape (n_p, 2):
+            every sphere of one geometry of a pair with every sphere of the other.
+        pair_owners: Index of each sphere pair's collision pair in ``collision_model``, (n_p,).
     """
 
     joints: np.ndarray
     centers: np.ndarray
     radii: np.ndarray
+    geometries: np.ndarray
     pairs: np.ndarray
+    pair_owners: np.ndarray
 
 
-def link_spheres(robot: RobotModel, per_body: int = 4) -> LinkSpheres:
-    """Spheres fitted to each body's collision geometry (none without collision geometry).
+def link_spheres(robot: RobotModel, per_geometry: int = 4) -> LinkSpheres:
+    """Spheres covering each collision geometry as the exact check sees it.
 
-    A body's points (mesh vertices, box corners, points on primitive surfaces, in its joint's
-    frame) are cut into up to ``per_body`` slabs along their principal axis, each about as long
-    as the body's largest distance from that axis; each slab gets the smallest sphere about its
-    points' bounding-box centre that holds them and those of a quarter slab on either side.
+    Each geometry is taken as the polytope the exact check measures or one that contains it
+    (a mesh: its convex hull, :func:`convex_hull`; a box: itself; another primitive: its local
+    bounding box), in its joint's frame. It is cut into up to ``per_geometry`` slabs along the
+    principal axis of its vertices, each about as long as its largest distance from that axis;
+    each slab, widened by a quarter slab on either side, gets the smallest sphere about its
+    bounding-box centre that holds the vertices inside it and the points where edges cross its
+    two planes. A convex body's slice is the convex hull of those points, so the spheres hold
+    every point of the polytope, not only its vertices: a distance through the spheres never
+    exceeds the exact one. Spheres per geometry (not per body) keep the SRDF's pairs exactly:
+    a pair of a link with a finger does not pair the link with the hand on the finger's joint.
 
     Args:
         robot: The robot; its ``collision_model`` and collision pairs (from its SRDF).
-        per_body: Largest number of spheres per body (>= 1).
+        per_geometry: Largest number of spheres per geometry (>= 1).
 
     Returns:
         The spheres.
     """
     geometry = robot.collision_model
-    points: dict[int, list[np.ndarray]] = {}
-    for obj in [] if geometry is None else geometry.geometryObjects:
-        local = _surface_points(obj.geometry)
+    joints, centers, radii, owners = [], [], [], []
+    for g, obj in enumerate([] if geometry is None else geometry.geometryObjects):
+        local, edges = _polytope(obj.geometry)
         M = obj.placement
-        points.setdefault(int(obj.parentJoint), []).append(local @ M.rotation.T + M.translation)
-    joints, centers, radii, owner = [], [], [], []
-    for joint, clouds in sorted(points.items()):
-        for c, r in _fit(np.vstack(clouds), per_body):
-            joints.append(joint)
+        for c, r in _fit(local @ M.rotation.T + M.translation, edges, per_geometry):
+            joints.append(int(obj.parentJoint))
             centers.append(c)
             radii.append(r)
-    pairs = set()
-    if geometry is not None:
-        owner = [int(g.parentJoint) for g in geometry.geometryObjects]
-        for p in geometry.collisionPairs:
-            a, b = sorted((owner[p.first], owner[p.second]))
-            if a != b:
-                pairs.add((a, b))
-    j = np.array(joints, dtype=int)
-    sphere_pairs = [
-        (s, u)
-        for a, b in sorted(pairs)
-        for s in np.flatnonzero(j == a)
-        for u in np.flatnonzero(j == b)
-    ]
+            owners.append(g)
+    pairs, pair_owners = _sphere_pairs(geometry, np.array(owners, dtype=int))
     return LinkSpheres(
-        j,
+        np.array(joints, dtype=int),
         np.array(centers).reshape(-1, 3),
         np.array(radii),
-        np.array(sphere_pairs, dtype=int).reshape(-1, 2),
+        np.array(owners, dtype=int),
+        pairs,
+        pair_owners,
     )
 
 
-def _surface_points(shape: coal.CollisionGeometry) -> np.ndarray:
-    """Points of a collision shape whose covering spheres cover it, (n, 3), shape frame [m]."""
-    if isinstance(shape, coal.BVHModelBase):
-        return np.asarray(shape.vertices(), dtype=float)
-    if isinstance(shape, coal.Convex):
-        return np.asarray(shape.points(), dtype=float)
-    if isinstance(shape, coal.Box):
-        signs = np.array(np.meshgrid([-1, 1], [-1, 1], [-1, 1])).reshape(3, -1).T
-        return signs * np.asarray(shape.halfSide)
-    directions = np.vstack([np.eye(3), -np.eye(3)])
-    if isinstance(shape, coal.Sphere):
-        return directions * shape.radius
-    if isinstance(shape, (coal.Capsule, coal.Cylinder)):
-        ends = np.array([[0.0, 0.0, -shape.halfLength], [0.0, 0.0, shape.halfLength]])
-        return (ends[:, None, :] + shape.radius * directions[None]).reshape(-1, 3)
-    aabb = shape.aabb_local
-    return np.array([aabb.min_, aabb.max_])
-
-
-def _fit(cloud: np.ndarray, per_body: int) -> list[tuple[np.ndarray, float]]:
-    """Up to ``per_body`` spheres holding the points of ``cloud`` (n, 3), slab by slab."""
-    middle = 0.5 * (cloud.min(axis=0) + cloud.max(axis=0))
-    _, _, vt = np.linalg.svd(cloud - middle, full_matrices=False)
-    along = (cloud - middle) @ vt[0]
-    across = np.linalg.norm((cloud - middle) - np.outer(along, vt[0]), axis=1).max()
-    length = float(np.ptp(along))
-    k = int(np.clip(np.ceil(length / max(across, 1e-9)), 1, per_body))
-    edges = np.linspace(along.min(), along.max(), k + 1)
-    pad = 0.25 * (edges[1] - edges[0])
-    out = []
-    for lo, hi in zip(edges[:-1], edges[1:], strict=True):
-        near = cloud[(along >= lo - pad) & (along <= hi + pad)]
-        if not near.size:  # a gap in the body along its axis
+def _sphere_pairs(
+    geometry: pin.GeometryModel | None, owners: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Sphere pairs (n_p, 2) of the SRDF's geometry pairs on two joints, and their pair (n_p,)."""
+    out, index = [], []
+    if geometry is None:
+        return np.zeros((0, 2), dtype=int), np.zeros(0, dtype=int)
+    objects = geometry.geometryObjects
+    for k, p in enumerate(geometry.collisionPairs):
+        if objects[p.first].parentJoint == objects[p.second].parentJoint:
             continue
+        for s in np.flatnonzero(owners == p.first):
+            for u in np.flatnonzero(owners == p.second):
+                out.append((int(s), int(u)))
+                index.append(k)
+    return np.array(out, dtype=int).reshape(-1, 2), np.array(index, dtype=int)
+
+
+def convex_hull(points: np.ndarray) -> coal.ConvexBase:
+    """The convex hull of points (n, 3) as a coal shape (qhull through coal).
+
+    Internal API of :mod:`phasemp.kinematics`: the exact check measures these hulls, and
+    :func:`link_spheres` covers them.
+    """
+    vertices = coal.StdVec_Vec3s()
+    vertices.extend(list(points))
+    return coal.Convex.convexHull(vertices, False, "Qt")
+
+
+def _polytope(shape: coal.CollisionGeometry) -> tuple[np.ndarray, np.ndarray]:
+    """Vertices (n, 3) [m] and edges (m, 2) of a polytope holding a shape, in its frame."""
+    if isinstance(shape, coal.BVHModelBase):
+        shape = convex_hull(np.asarray(shape.vertices(), dtype=float))
+    if isinstance(shape, coal.ConvexBase):
+        points = np.asarray(shape.points(), dtype=float)
+        edges = [(i, k) for i in range(len(points)) for k in shape.neighbors(i) if i < k]
+        return points, np.array(edges, dtype=int).reshape(-1, 2)
+    if isinstance(shape, coal.Box):
+        low, high = -np.asarray(shape.halfSide), np.asarray(shape.halfSide)
+    else:
+        shape.computeLocalAABB()
+        low, high = np.asarray(shape.aabb_local.min_), np.asarray(shape.aabb_local.max_)
+    corners = np.array(np.meshgrid([0, 1], [0, 1], [0, 1], indexing="ij")).reshape(3, -1).T
+    edges = [
+        (i, k)
+        for i in range(8)
+        for k in range(i + 1, 8)
+        if np.abs(corners[i] - corners[k]).sum() == 1
+    ]
+    return np.where(corners == 1, high, low), np.array(edges, dtype=int)
+
+
+def _fit(
+    vertices: np.ndarray, edges: np.ndarray, per_geometry: int
+) -> list[tuple[np.ndarray, float]]:
+    """Up to ``per_geometry`` spheres holding a polytope (vertices (n, 3) [m], edges), by slabs."""
+    middle = 0.5 * (vertices.min(axis=0) + vertices.max(axis=0))
+    _, _, vt = np.linalg.svd(vertices - middle, full_matrices=False)
+    along = (vertices - middle) @ vt[0]
+    across = np.linalg.norm((vertices - middle) - np.outer(along, vt[0]), axis=1).max()
+    k = int(np.clip(np.ceil(float(np.ptp(along)) / max(across, 1e-9)), 1, per_geometry))
+    bounds = np.linspace(along.min(), along.max(), k + 1)
+    pad = 0.25 * (bounds[1] - bounds[0])
+    out = []
+    for lo, hi in zip(bounds[:-1] - pad, bounds[1:] + pad, strict=True):
+        near = _slice_points(vertices, edges, along, lo, hi)
         center = 0.5 * (near.min(axis=0) + near.max(axis=0))
         out.append((center, float(np.linalg.norm(near - center, axis=1).max())))
     return out
+
+
+def _slice_points(
+    vertices: np.ndarray, edges: np.ndarray, along: np.ndarray, lo: float, hi: float
+) -> np.ndarray:
+    """Points whose convex hull is a polytope's slice ``lo <= along <= hi``: (m, 3) [m].
+
+    The vertices inside the slab and the points where edges cross its two planes.
+    """
+    inside = vertices[(along >= lo) & (along <= hi)]
+    a, b = along[edges[:, 0]], along[edges[:, 1]]
+    crossings = [inside]
+    for plane in (lo, hi):
+        cut = (a - plane) * (b - plane) < 0.0
+        s = ((plane - a[cut]) / (b[cut] - a[cut]))[:, None]
+        crossings.append(
+            vertices[edges[cut, 0]] + s * (vertices[edges[cut, 1]] - vertices[edges[cut, 0]])
+        )
+    return np.vstack(crossings)
 
 
 def joint_frames(robot: RobotModel, q: np.ndarray) -> np.ndarray:

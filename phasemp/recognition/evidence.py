@@ -98,7 +98,9 @@ class Evidence:
         p(phase | t) enter (see :mod:`~phasemp.recognition.phase_prior` for the bound): samples
         whose classes all need less than half the grid are evaluated on windows of the grid,
         grouped by how many points they need; the others on the whole grid, by broadcasting
-        (cheaper there than gathering). Blocks of ``_BLOCK`` samples keep the arrays in cache.
+        (cheaper there than gathering). Which is which is decided first from a bound on the
+        points needed (:meth:`PhasePrior.most_points`), so that a sample bound for the whole
+        grid costs no search. Blocks of ``_BLOCK`` samples keep the arrays in cache.
 
         Args:
             t: Times, shape (n,), in [s] since t0.
@@ -108,15 +110,24 @@ class Evidence:
         """
         prior = self.phase_prior
         mean, std = prior.moments(t)
-        lo, width = prior.widths(mean, std)
-        size = self._window_sizes[np.maximum.reduce(width, axis=1)]
+        windowed = prior.most_points(std) <= self._largest_window  # else the whole grid
         if len(t) == 1:  # one sample (a stream's update): no grouping, no copies
-            return Terms(*self._block(int(size[0]), y, lo, mean, std, any_missing, grid))
+            if not windowed[0]:
+                return Terms(*self._on_grid(y, mean, std, any_missing, grid))
+            lo, width = prior.widths(mean, std)
+            size = int(self._window_sizes[np.maximum.reduce(width, axis=1)][0])
+            return Terms(*self._block(size, y, lo, mean, std, any_missing, grid))
         n, k = len(t), self.n_classes
+        sizes = np.full(n, prior.n_phase)
+        lo = np.zeros((n, k), dtype=np.intp)
+        small = np.flatnonzero(windowed)
+        if len(small):
+            lo[small], width = prior.widths(mean[small], std[small])
+            sizes[small] = self._window_sizes[np.maximum.reduce(width, axis=1)]
         inc, moments = np.empty((n, k)), np.empty((n, k, 2))
         post = np.zeros((n, k, prior.n_phase)) if grid else None
-        for w in np.unique(size).tolist():
-            rows = np.flatnonzero(size == w)
+        for w in np.unique(sizes).tolist():
+            rows = np.flatnonzero(sizes == w)
             for start in range(0, len(rows), _BLOCK):
                 r = rows[start : start + _BLOCK]
                 parts = self._block(w, y[r], lo[r], mean[r], std[r], any_missing, grid)
@@ -164,6 +175,12 @@ class Evidence:
     def _window_sizes(self) -> np.ndarray:
         """Window width by number of points needed, shape (n_phase + 1,)."""
         return _window_sizes(self.phase_prior.n_phase)
+
+    @functools.cached_property
+    def _largest_window(self) -> int:
+        """The most points a window has (more: the whole grid); 0 on a grid too short."""
+        sizes = self._window_sizes
+        return int(sizes[sizes < len(self.phase_grid)].max(initial=0))
 
     @functools.cached_property
     def _grid_squared(self) -> np.ndarray:

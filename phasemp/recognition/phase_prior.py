@@ -90,6 +90,7 @@ class PhasePrior:
         self._log_cell = np.log(cell)
         self._grid_sq = self.phase_grid**2
         self.half_width = float(half_width)
+        self._points_per_std = 2.0 * self.half_width / float(np.diff(self.phase_grid).min())
 
     @property
     def n_phase(self) -> int:
@@ -114,6 +115,17 @@ class PhasePrior:
         hi = self.phase_grid.searchsorted(mean + self.half_width * std, side="right")
         lo = np.minimum(lo, self.n_phase - 1)
         return lo, np.maximum(hi - lo, 1)
+
+    def most_points(self, std: np.ndarray) -> np.ndarray:
+        """A bound on the grid points within the half-width of any class, per sample, (n,).
+
+        At least :meth:`widths`' largest width of each sample: an interval of length ``2 c
+        std`` holds at most ``2 c std / h + 1`` points of a grid whose steps are at least h.
+
+        Args:
+            std: Deviations, shape (n, K), in units of phase.
+        """
+        return np.maximum.reduce(std, axis=1) * self._points_per_std + 1.0
 
     def window(self, lo: np.ndarray, width: int) -> np.ndarray:
         """Grid indices of windows of ``width`` points holding each (sample, class)'s points.

@@ -248,8 +248,13 @@ class RecognitionStream:
         post = np.exp(np.maximum(odds, -self.evidence.max_log_odds, out=odds), out=odds)
         post /= np.add.reduce(post, axis=1, keepdims=True)
         mixed = np.add.reduce(terms.moments * post[..., None], axis=1)  # (n, 2)
-        mean = np.minimum(np.maximum(mixed[:, 0], 0.0), 1.0)
-        std = np.sqrt(np.maximum(mixed[:, 1] - mixed[:, 0] ** 2, 0.0))
+        if len(t) == 1:  # the same operations on two floats, without array calls
+            first, second = mixed[0].tolist()
+            mean = np.array([min(max(first, 0.0), 1.0)])
+            std = np.array([math.sqrt(max(second - first * first, 0.0))])
+        else:
+            mean = np.minimum(np.maximum(mixed[:, 0], 0.0), 1.0)
+            std = np.sqrt(np.maximum(mixed[:, 1] - mixed[:, 0] ** 2, 0.0))
         phase_post = None
         if terms.grid_posterior is not None:
             phase_post = np.add.reduce(terms.grid_posterior * post[..., None], axis=1)

@@ -39,3 +39,22 @@ def test_samples_without_an_estimate_fall_back_to_the_integral(
     integral = library.recognize(demo.t[:20], demo.y[:20], "integral")
     np.testing.assert_allclose(mixed.class_posterior[:20], integral.class_posterior, atol=1e-12)
     np.testing.assert_allclose(mixed.phase_mean[20:], est[20:], atol=1e-12)
+
+
+def test_the_bound_on_the_points_needed_is_never_below_the_points_counted(
+    library: MovementLibrary,
+) -> None:
+    prior = library.evidence.phase_prior
+    rng = np.random.default_rng(3)
+    for grid in (prior.phase_grid, np.sort(rng.uniform(0.0, 1.0, 57))):  # uniform, uneven
+        p = type(prior)([m.phase_distribution_ for m in library.models], grid, prior.half_width)
+        mean = rng.uniform(-0.2, 1.2, (400, library.n_classes))
+        std = np.exp(rng.uniform(np.log(1e-4), np.log(0.5), mean.shape))
+        _, width = p.widths(mean, std)
+        assert np.all(p.most_points(std) >= width.max(axis=1))
+    # On the library's uniform grid, away from its ends, the bound is within two points.
+    mean = np.full((200, library.n_classes), 0.5)
+    std = np.exp(rng.uniform(np.log(1e-4), np.log(0.05), mean.shape))
+    _, width = prior.widths(mean, std)
+    excess = prior.most_points(std) - width.max(axis=1)
+    assert np.all((excess >= 0.0) & (excess <= 2.0))

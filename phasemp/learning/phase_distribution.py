@@ -132,6 +132,7 @@ class PhaseQuadrature:
         cell[0], cell[-1] = 0.5 * (grid[1] - grid[0]), 0.5 * (grid[-1] - grid[-2])
         self.phase_grid = grid
         self._log_cell = np.log(cell)
+        self._powers = np.stack([np.ones_like(grid), grid, grid * grid])  # (3, n_phase)
 
     def log_weights(self, mean: np.ndarray, std: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Unnormalised log-weights of ``N(mean, std^2)`` on the grid, and their log-sum.
@@ -146,12 +147,16 @@ class PhaseQuadrature:
             runs along contiguous memory), and their log-sum over the grid, shape
             ``mean.shape``.
         """
-        m = np.asarray(mean, dtype=float)[..., None]
-        isd = np.sqrt(0.5) / np.asarray(std, dtype=float)[..., None]
-        lp = self.phase_grid - m  # in place from here on: fewer fresh arrays, fewer page faults
-        lp *= isd
-        np.square(lp, out=lp)
-        np.subtract(self._log_cell, lp, out=lp)
+        m = np.asarray(mean, dtype=float)
+        c = 0.5 / np.square(np.asarray(std, dtype=float))
+        # -c (g - m)^2 as a quadratic in the grid's phase g, all batch rows in one matrix
+        # product, where the broadcast difference (grid - mean) ran along short rows: 8 samples
+        # of 30 classes took 0.77 of the time (one row: the same; medians of 3000 alternated
+        # runs). The expansion rounds to about 1e-16 (1 + m^2) c in absolute terms: 7e-13 nats
+        # measured at the deviation floor of 0.02 that p(phase | t) keeps by default.
+        coef = np.stack([-c * m * m, 2.0 * c * m, -c], axis=-1).reshape(-1, 3)
+        lp = (coef @ self._powers).reshape(*m.shape, len(self.phase_grid))
+        lp += self._log_cell
         top = np.maximum.reduce(lp, axis=-1, keepdims=True)
         terms = np.subtract(lp, top)
         np.maximum(terms, _EXP_FLOOR, out=terms)

@@ -21,6 +21,9 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).parent))
 from _timing import NOISE_NOTE, interleaved_ratio  # noqa: E402
 
+sys.path.insert(0, str(Path(__file__).parents[1] / "tests" / "learning"))
+from conftest import arm_cut  # noqa: E402
+
 from phasemp.datasets import reaching  # noqa: E402
 from phasemp.demonstration import Demonstration  # noqa: E402
 from phasemp.learning import ProMP  # noqa: E402
@@ -29,24 +32,11 @@ from phasemp.learning import ProMP  # noqa: E402
 def arm_recordings(seed: int = 0, n_demos: int = 34, n_dims: int = 7) -> list[Demonstration]:
     """Joint-space recordings cut out of a longer movement: never at rest at either end.
 
-    A smooth path (cubic in the progress, per joint, in [rad]) travelled with a minimum-jerk
-    progress of a skewed normalised time; each recording (40-50 samples at 100 Hz) starts 5-25 %
-    into the movement, whose duration varies from 0.6 to 0.9 s; 0.03 rad of spatial variability
+    The tests' set of this kind (tests/learning/conftest.py, ``arm_cut``): 40-50 samples at
+    100 Hz each, starting 5-25 % into a movement of 0.6-0.9 s, 0.03 rad of spatial variability
     and 1 mrad of noise.
     """
-    rng = np.random.default_rng(seed)
-    coefficients = rng.normal(0.0, 0.6, (4, n_dims))
-    demos = []
-    for _ in range(n_demos):
-        t = np.arange(int(rng.integers(40, 51))) / 100.0
-        duration = rng.uniform(0.6, 0.9)
-        s = np.clip((t + rng.uniform(0.05, 0.25) * duration) / duration, 0.0, 1.0)
-        s = s ** np.exp(rng.uniform(np.log(0.8), np.log(1.25)))
-        u = s**3 * (10.0 - 15.0 * s + 6.0 * s**2)
-        path = coefficients + rng.normal(0.0, 0.03, coefficients.shape)
-        y = np.stack([u**k for k in range(4)], axis=1) @ path
-        demos.append(Demonstration(t, y + 1e-3 * rng.normal(size=y.shape)))
-    return demos
+    return arm_cut(np.random.default_rng(seed), n_demos, n_dims)
 
 
 def _row(label: str, classes: list[list[Demonstration]], target: str, **settings: object) -> None:

@@ -126,7 +126,7 @@ def _time_scaled(rng: np.random.Generator, n_demos: int = 10) -> list[Demonstrat
     return demos
 
 
-def _arm_cut(rng: np.random.Generator, n_demos: int = 34, n_dims: int = 7) -> list[Demonstration]:
+def arm_cut(rng: np.random.Generator, n_demos: int = 34, n_dims: int = 7) -> list[Demonstration]:
     """Joint recordings cut out of a longer movement, never at rest at either end, in [rad].
 
     A cubic path per joint travelled with a minimum-jerk progress of a skewed normalised time,
@@ -156,7 +156,7 @@ SETS = {
     "periodic_segments": (_periodic_segments, {}),
     "spatial_only": (_spatial_only, {}),
     "few_many_weights": (lambda rng: _reaching_like(rng, 4), {"n_basis": 12}),
-    "arm_cut": (_arm_cut, {}),
+    "arm_cut": (arm_cut, {}),
 }
 
 

@@ -119,6 +119,11 @@ class PhaseQuadrature:
 
     Args:
         phase_grid: Increasing phases, shape (n_phase,), n_phase >= 2, in [0, 1].
+
+    Attributes:
+        phase_grid: shape (n_phase,).
+        powers: The rows 1, phase and phase^2 of the grid, shape (3, n_phase): sums over the
+            grid of a weight and its first two moments are one product with them.
     """
 
     def __init__(self, phase_grid: ArrayLike) -> None:
@@ -132,7 +137,7 @@ class PhaseQuadrature:
         cell[0], cell[-1] = 0.5 * (grid[1] - grid[0]), 0.5 * (grid[-1] - grid[-2])
         self.phase_grid = grid
         self._log_cell = np.log(cell)
-        self._powers = np.stack([np.ones_like(grid), grid, grid * grid])  # (3, n_phase)
+        self.powers = np.stack([np.ones_like(grid), grid, grid * grid])
 
     def log_weights(self, mean: np.ndarray, std: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Unnormalised log-weights of ``N(mean, std^2)`` on the grid, and their log-sum.
@@ -155,7 +160,7 @@ class PhaseQuadrature:
         # runs). The expansion rounds to about 1e-16 (1 + m^2) c in absolute terms: 7e-13 nats
         # measured at the deviation floor of 0.02 that p(phase | t) keeps by default.
         coef = np.stack([-c * m * m, 2.0 * c * m, -c], axis=-1).reshape(-1, 3)
-        lp = (coef @ self._powers).reshape(*m.shape, len(self.phase_grid))
+        lp = (coef @ self.powers).reshape(*m.shape, len(self.phase_grid))
         lp += self._log_cell
         top = np.maximum.reduce(lp, axis=-1, keepdims=True)
         terms = np.subtract(lp, top)

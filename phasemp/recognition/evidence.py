@@ -165,7 +165,7 @@ class Evidence:
         top = np.maximum.reduce(joint, axis=2, keepdims=True)
         joint -= top
         e = np.exp(np.maximum(joint, EXP_FLOOR, out=joint), out=joint)
-        sums = (e.reshape(-1, e.shape[2]) @ self._powers).reshape(*top.shape[:2], 3)
+        sums = (e.reshape(-1, e.shape[2]) @ self._quadrature.powers.T).reshape(*top.shape[:2], 3)
         total = sums[..., 0]
         moments = sums[..., 1:] / total[..., None]
         post = e / total[..., None] if grid else None
@@ -181,17 +181,6 @@ class Evidence:
         """The most points a window has (more: the whole grid); 0 on a grid too short."""
         sizes = self._window_sizes
         return int(sizes[sizes < len(self.phase_grid)].max(initial=0))
-
-    @functools.cached_property
-    def _grid_squared(self) -> np.ndarray:
-        """The grid's phases squared, shape (n_phase,)."""
-        return self.phase_grid**2
-
-    @functools.cached_property
-    def _powers(self) -> np.ndarray:
-        """The columns 1, phase and phase^2 of the grid, shape (n_phase, 3)."""
-        g = self.phase_grid
-        return np.stack([np.ones_like(g), g, g * g], axis=1)
 
     def _on_window(
         self,
@@ -255,7 +244,7 @@ class Evidence:
         """Every sample at its estimate: the mass split onto the estimate's grid neighbours."""
         inc = self.observation.log_density_at(est, y, any_missing)
         lo, frac = neighbours(est, self.phase_grid)
-        sq = self._grid_squared
+        sq = self._quadrature.powers[2]  # the grid's phases squared
         moments = np.empty((len(est), self.n_classes, 2))
         moments[..., 0] = est[:, None]
         moments[..., 1] = (sq[lo] + frac * (sq[lo + 1] - sq[lo]))[:, None]

@@ -88,7 +88,6 @@ class PhasePrior:
         cell[0] = 0.5 * (self.phase_grid[1] - self.phase_grid[0])
         cell[-1] = 0.5 * (self.phase_grid[-1] - self.phase_grid[-2])
         self._log_cell = np.log(cell)
-        self._grid_sq = self.phase_grid**2
         self.half_width = float(half_width)
         self._points_per_std = 2.0 * self.half_width / float(np.diff(self.phase_grid).min())
 

@@ -153,10 +153,7 @@ class Motion:
 
     def states(self, t: np.ndarray, max_derivative: int = 3) -> list[np.ndarray]:
         """Positions and time derivatives at times ``t`` (n,) [s]: a list of (n, n_q) arrays."""
-        return [
-            self._model.mean(t=t, derivative=k, timing=self.profile)
-            for k in range(max_derivative + 1)
-        ]
+        return self._model.mean_and_derivatives(t, max_derivative, self.profile)
 
     def times(self, rate: float = 1000.0) -> np.ndarray:
         """Sample times from 0 at ``rate`` [Hz], the last one at or just past the end, (n,) [s]."""

@@ -7,18 +7,20 @@ us for the meshes, measured on the Panda and the UR5), the obstacles added on th
 and as pairs the SRDF's self-collision pairs plus every robot-obstacle pair.
 
 A motion sampled at its controller's rate is checked at every sample without computing every
-distance: a bounding ball per geometry gives a lower bound of each pair's distance at every
-sample, and where that bound is below the margin the exact coal distance ``d`` at a sample also
-certifies the next ``(d - margin) / (V dt)`` samples, ``V`` a bound on how fast any point of the
-two bodies approaches the other (from the joint speeds and the distances of the geometry from
-the joint axes, inflated by 10%): conservative advancement.
+distance. A bounding ball per geometry, placed at the middle sample of each block of 16 samples,
+bounds each pair's distance from below over the block (less what the pair can close in half a
+block). Where that bound cannot decide, the exact coal distance ``d`` at a sample also certifies
+the next ``|d - margin| / (V dt)`` samples, ``V`` a bound on how fast any point of the two
+bodies approaches the other (from the joint speeds and the distances of the geometry from the
+joint origins, inflated by 10%): conservative advancement. Only the blocks' middle samples and
+the samples coal is asked about are placed.
 """
 
 from __future__ import annotations
 
 import bisect
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import coal
@@ -26,13 +28,14 @@ import numpy as np
 import pinocchio as pin
 
 from phasemp.kinematics.advancement import WindowMax, certified_samples
-from phasemp.kinematics.collision import convex_hull, joint_placements, placed
+from phasemp.kinematics.collision import convex_hull, joint_axis, joint_placements
 from phasemp.kinematics.obstacles import Obstacle
 from phasemp.kinematics.robot import RobotModel
 
 __all__ = ["ClearanceReport", "CollisionChecker"]
 
 _SAFETY = 1.1  # the approach-speed bound is inflated by this factor
+_BLOCK = 16  # samples per block of the broad phase
 
 
 @dataclass(frozen=True)
@@ -97,18 +100,23 @@ class CollisionChecker:
         self.geometry = pin.GeometryModel()
         source = robot.collision_model
         self.n_robot = 0 if source is None else source.ngeoms
+        balls = []  # per geometry: a ball holding it, in its joint's frame
         for obj in [] if source is None else source.geometryObjects:
-            shape = obj.geometry
+            balls.append(_ball(obj))
+            shape, placement = obj.geometry, obj.placement
             if isinstance(shape, coal.BVHModelBase):  # a new hull; the robot's mesh untouched
-                shape = convex_hull(np.asarray(shape.vertices(), dtype=float))
+                # in its joint's frame: the geometry's world placement is its joint's
+                M = placement
+                shape = convex_hull(np.asarray(shape.vertices()) @ M.rotation.T + M.translation)
+                placement = pin.SE3.Identity()
             self.geometry.addGeometryObject(
-                pin.GeometryObject(obj.name, obj.parentJoint, obj.placement, shape)
+                pin.GeometryObject(obj.name, obj.parentJoint, placement, shape)
             )
         for k, obstacle in enumerate(obstacles):
             shape, placement = obstacle.coal_shape()
-            self.geometry.addGeometryObject(
-                pin.GeometryObject(f"obstacle_{k}", 0, placement, shape)
-            )
+            obj = pin.GeometryObject(f"obstacle_{k}", 0, placement, shape)
+            self.geometry.addGeometryObject(obj)
+            balls.append(_ball(obj))
         self.obstacles = tuple(obstacles)
         pairs = [] if source is None else [(p.first, p.second) for p in source.collisionPairs]
         self.n_self = len(pairs)
@@ -116,29 +124,34 @@ class CollisionChecker:
         for a, b in pairs:
             self.geometry.addCollisionPair(pin.CollisionPair(a, b))
         self.pairs = np.array(pairs, dtype=int).reshape(-1, 2)
-        self._setup_arrays()
+        self._setup_arrays(np.array(balls).reshape(-1, 4))
 
-    def _setup_arrays(self) -> None:
-        """Per geometry: its ball in its joint's frame; per (geometry, joint): the chain."""
+    def _setup_arrays(self, balls: np.ndarray) -> None:
+        """Per geometry its ball, joint and placement; the levers of the speed bounds.
+
+        Args:
+            balls: Per geometry a ball holding it: centre in its joint's frame and radius,
+                shape (n_geoms, 4), in [m].
+        """
         objects = self.geometry.geometryObjects
         model = self.robot.model
         self._request = coal.DistanceRequest()
-        balls = np.array([_ball(o) for o in objects]).reshape(-1, 4)
         self._joints = np.array([o.parentJoint for o in objects], dtype=int)
-        centres = [o.placement.act(np.array(c)) for o, c in zip(objects, balls[:, :3], strict=True)]
-        self._ball_centres = np.array(centres).reshape(-1, 3)  # in the frame of their joint
-        self._radii = balls[:, 3]
+        self._ball_centres, self._radii = balls[:, :3], balls[:, 3]
         self._placement = [o.placement for o in objects]
-        # per joint: the geometries it moves, whether it turns, its velocity index
-        self._movers = [
-            (
-                j,
-                np.flatnonzero([j in list(model.supports[int(b)]) for b in self._joints]),
-                "JointModelP" not in model.joints[j].shortname(),
-                model.idx_vs[j],
-            )
+        self._levers, self._slides = _levers(model, self._joints, self._ball_centres, self._radii)
+        turning = [  # (revolute joint, a geometry it moves, the joint's velocity index)
+            (j, g, model.idx_vs[j])
             for j in range(1, model.njoints)
+            if "JointModelP" not in model.joints[j].shortname()
+            for g in range(self._joints.size)
+            if j in list(model.supports[int(self._joints[g])])
         ]
+        columns = np.array(turning, dtype=int).reshape(-1, 3).T
+        self._turning = (columns[0], columns[1], columns[2])
+        self._axes = np.array([joint_axis(model.joints[int(j)])[0] for j in columns[0]]).reshape(
+            -1, 3
+        )
 
     def check(
         self,
@@ -163,29 +176,88 @@ class CollisionChecker:
             near.
         """
         a, b = self.pairs[:, 0], self.pairs[:, 1]
-        frames = joint_placements(self.robot, q)
-        centres = self._centres(frames)
-        radii = self._radii[a] + self._radii[b]
-        squares = _squares(centres[a] - centres[b])  # (n_pairs, n) squared centre distances
         dt = float(t[1] - t[0]) if t.size > 1 else 1.0
         margins = np.full(self.pairs.shape[0], float(margin))
         if self_margins is not None:
             margins[: self.n_self] = self_margins
         horizons = np.where(np.arange(margins.size) >= self.n_self, self.horizon, 0.0)
-        # where a ball bound |c_a - c_b| - r_a - r_b cannot decide (compared squared: >= 0)
-        near = squares < ((margins + horizons + radii) ** 2)[:, None]
-        samples = squares.argmin(axis=1)
-        distances = np.sqrt(squares[np.arange(samples.size), samples]) - radii
+        middles, centres, blocked = self._blocks(q, qd, dt)
+        blocked *= _SAFETY
+        lower = self._lower_bounds(centres, blocked.max(axis=1).T, dt)
+        speeds = np.ascontiguousarray(blocked.reshape(-1, blocked.shape[2])[: t.size].T)
+        near = lower < (margins + horizons)[:, None]  # blocks where the ball bound cannot decide
+        blocks = lower.argmin(axis=1)
+        distances, samples = lower[np.arange(blocks.size), blocks], middles[blocks]
         undecided = np.flatnonzero(near.any(axis=1))
-        speeds = self._speeds(frames, centres, qd, np.union1d(a[undecided], b[undecided]))
+        fine = np.repeat(near[undecided], _BLOCK, axis=1)[:, : t.size]  # their samples
+        wanted = np.flatnonzero(fine.any(axis=0))
+        poses = _Poses(joint_placements(self.robot, q[wanted]), wanted, t.size, self)
         n_exact = 0
-        for i in undecided:
-            speed = _SAFETY * (speeds[a[i]] + speeds[b[i]])
-            distances[i], samples[i], count = self._advance(
-                int(i), frames, np.flatnonzero(near[i]), speed, (float(margins[i]), dt)
+        for i, row in zip(undecided, fine, strict=True):
+            far = np.where(near[i], np.inf, lower[i]).min()  # a lower bound where not near
+            speed = speeds[a[i]] + speeds[b[i]]
+            exact, sample, count = self._advance(
+                int(i), poses, np.flatnonzero(row), speed, (float(margins[i]), dt)
             )
+            if exact < far:
+                distances[i], samples[i] = exact, sample
+            else:
+                distances[i] = far
             n_exact += count
         return self._report(t, distances, samples, margins, float(margin), n_exact)
+
+    def speed_bounds(self, t: np.ndarray, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+        """Bounds on the speed of any point of each geometry at each sample of a motion.
+
+        The bounds :meth:`check` advances with (before its 10 % inflation).
+
+        Args:
+            t: Sample times, shape (n,), in [s], uniformly spaced.
+            q: Configurations, shape (n, n_q), in [rad] (or [m]).
+            qd: Joint velocities, shape (n, n_v), in [rad/s] (or [m/s]).
+
+        Returns:
+            The bounds, shape (n_geoms, n), in [m/s] (world-fixed geometries: 0).
+        """
+        dt = float(t[1] - t[0]) if t.size > 1 else 1.0
+        blocked = self._blocks(q, qd, dt)[2]
+        return blocked.reshape(-1, blocked.shape[2])[: t.size].T
+
+    def _blocks(
+        self, q: np.ndarray, qd: np.ndarray, dt: float
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Middle samples of the blocks, the balls there and the speed bounds.
+
+        Returns:
+            The blocks' middle samples (n_blocks,), the ball centres there (n_geoms, 3,
+            n_blocks) [m] and the speed bounds (n_blocks, _BLOCK, n_geoms) [m/s]
+            (:meth:`_speeds`).
+        """
+        n_blocks = -(-q.shape[0] // _BLOCK)
+        middles = np.minimum(np.arange(n_blocks) * _BLOCK + _BLOCK // 2, q.shape[0] - 1)
+        frames = joint_placements(self.robot, q[middles])
+        centres = self._centres(frames)
+        return middles, centres, self._speeds(q, qd, (*frames, centres), dt)
+
+    def _lower_bounds(self, centres: np.ndarray, fastest: np.ndarray, dt: float) -> np.ndarray:
+        """Lower bounds of every pair's distance over blocks of :data:`_BLOCK` samples.
+
+        A block's bound is the distance of the two balls at its middle sample less what the
+        pair can close over half a block at the block's largest speed bounds.
+
+        Args:
+            centres: World ball centres at the blocks' middle samples, (n_geoms, 3, n_blocks)
+                [m] (block ``m`` holds samples ``m * _BLOCK`` to ``(m + 1) * _BLOCK - 1``).
+            fastest: Each block's largest speed bound per geometry, (n_geoms, n_blocks) [m/s].
+            dt: Time between samples, in [s].
+
+        Returns:
+            The bounds, shape (n_pairs, n_blocks), in [m].
+        """
+        a, b = self.pairs[:, 0], self.pairs[:, 1]
+        gaps = np.sqrt(_squares(centres[a] - centres[b]))
+        gaps -= (self._radii[a] + self._radii[b])[:, None]
+        return gaps - (fastest[a] + fastest[b]) * (_BLOCK // 2) * dt
 
     def _report(
         self,
@@ -230,42 +302,57 @@ class CollisionChecker:
 
     def _speeds(
         self,
-        frames: tuple[np.ndarray, np.ndarray],
-        centres: np.ndarray,
+        q: np.ndarray,
         qd: np.ndarray,
-        geometries: np.ndarray,
+        middle: tuple[np.ndarray, np.ndarray, np.ndarray],
+        dt: float,
     ) -> np.ndarray:
-        """Bounds (n_geoms, n) [m/s] on the speed of any point of each geometry asked for.
+        """Bounds on the speed of any point of each geometry, by blocks of :data:`_BLOCK`.
 
-        ``sum_j |qd_j| (|c - o_j| + r)`` over the revolute joints ``j`` moving the geometry
-        (``|qd_j|`` over the prismatic ones), ``c`` its ball's centre, ``r`` the ball's radius
-        and ``o_j`` the joint's origin in the world: a point ``x`` of the ball moves at most at
-        ``sum_j |qd_j| |x - o_j|``, and ``|x - o_j| <= |c - o_j| + r``.
+        ``sum_j |qd_j| L_jg`` over the joints ``j`` moving geometry ``g``: a point ``x`` moves
+        at most at ``sum_j |qd_j| r_j(x)``, ``r_j`` its distance from joint ``j``'s axis (1 for
+        a prismatic ``j``). Over a block, ``L_jg`` is the distance of the ball's centre from the
+        axis at the block's middle plus its radius, plus what that distance can grow in half a
+        block: it moves only with the joints after ``j``, at most at twice the geometry's speed
+        bound through the chain's lengths (:func:`_levers`, which hold in every configuration
+        and cap ``L_jg``). On the Panda the chain alone is 1.0-1.6 times the bound through each
+        sample's distance from the joints' origins; this is at most that, at a tenth of its cost.
 
         Args:
-            frames: Joint rotations and positions (:func:`joint_placements`).
-            centres: World ball centres, shape (n_geoms, 3, n), in [m].
-            qd: Joint velocities, shape (n, n_v), in [rad/s].
-            geometries: Indices of the geometries whose bound is needed (the other rows are 0).
+            q: Configurations, shape (n, n_q), in [rad] (or [m]; prismatic joints on a chain
+                lengthen it by their largest displacement).
+            qd: Joint velocities, shape (n, n_v), in [rad/s] (or [m/s]).
+            middle: Joint rotations (njoints, 3, 3, n_blocks), joint origins (njoints, 3,
+                n_blocks) and ball centres (n_geoms, 3, n_blocks) in the world at the blocks'
+                middle samples, in [m].
+            dt: Time between samples, in [s].
+
+        Returns:
+            The bounds at every sample, shape (n_blocks, _BLOCK, n_geoms), in [m/s] (0 past
+            the last sample).
         """
-        origins = frames[1]
-        out = np.zeros((self._joints.size, qd.shape[0]))
-        for j, moved, revolute, v in self._movers:
-            moved = np.intersect1d(moved, geometries)
-            if not moved.size:
-                continue
-            rate = np.abs(qd[:, v])
-            if revolute:
-                lever = np.sqrt(_squares(centres[moved] - origins[j])) + self._radii[moved, None]
-                out[moved] += rate * lever
-            else:
-                out[moved] += rate
-        return out
+        levers = self._levers
+        if self._slides.size:
+            levers = levers + self._slides @ np.abs(q).max(axis=0)
+        n_blocks = middle[2].shape[2]
+        rates = np.zeros((n_blocks * _BLOCK, qd.shape[1]))
+        rates[: qd.shape[0]] = np.abs(qd)
+        rates = rates.reshape(n_blocks, _BLOCK, -1)
+        drift = (2.0 * (_BLOCK // 2) * dt) * (rates @ levers).max(axis=1)  # (n_blocks, n_geoms)
+        joints, geometries, v = self._turning
+        axes = np.einsum("cijm,cj->cim", middle[0][joints], self._axes)  # in the world
+        at_middle = np.sqrt(
+            _squares(np.cross(axes, middle[2][geometries] - middle[1][joints], axis=1))
+        )
+        at_middle += self._radii[geometries, None] + drift[:, geometries].T
+        block_levers = np.repeat(levers[None], n_blocks, axis=0)
+        block_levers[:, v, geometries] = np.minimum(levers[v, geometries][:, None], at_middle).T
+        return rates @ block_levers
 
     def _advance(
         self,
         pair: int,
-        frames: tuple[np.ndarray, np.ndarray],
+        poses: _Poses,
         near: np.ndarray,
         speed: np.ndarray,
         margin_dt: tuple[float, float],
@@ -282,15 +369,13 @@ class CollisionChecker:
         a, b = (int(g) for g in self.pairs[pair])
         objects = self.geometry.geometryObjects
         shape_a, shape_b = objects[a].geometry, objects[b].geometry
-        Ra, pa = self._placements(frames, near, a)
-        Rb, pb = self._placements(frames, near, b)
+        place_a, place_b = poses.transform(a), poses.transform(b)
         samples, speeds = near.tolist(), WindowMax(speed)  # this loop is scalar: Python lists
         best, k_best, count, i = math.inf, -1, 0, 0
         while i < len(samples):
             k = samples[i]
             result = coal.DistanceResult()
-            Ta, Tb = coal.Transform3s(Ra[i], pa[i]), coal.Transform3s(Rb[i], pb[i])
-            coal.distance(shape_a, Ta, shape_b, Tb, self._request, result)
+            coal.distance(shape_a, place_a(k), shape_b, place_b(k), self._request, result)
             d = float(result.min_distance)
             count += 1
             if d < best:
@@ -298,16 +383,87 @@ class CollisionChecker:
             i = bisect.bisect_left(samples, k + certified_samples(abs(d - margin), speeds, k, dt))
         return best, k_best, count
 
-    def _placements(
-        self, frames: tuple[np.ndarray, np.ndarray], samples: np.ndarray, g: int
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """World rotations (m, 3, 3) and positions (m, 3) [m] of geometry ``g`` at the samples.
 
-        Views with the samples first (coal copies each one it is given).
-        """
-        j = self._joints[g]
-        R, p = placed(frames[0][j][:, :, samples], frames[1][j][:, samples], self._placement[g])
-        return R.transpose(2, 0, 1), p.T
+class _Poses:
+    """World placements of geometries at single samples, as coal transforms.
+
+    A joint's rotations and positions are laid out sample-first on the first call that needs
+    them; a geometry with the identity placement (every hull: it is built in its joint's frame)
+    then takes its joint's placement as it is, one fixed to the world a constant transform, and
+    any other one its placement composed at the sample (about 2 us).
+
+    Args:
+        frames: Joint rotations (njoints, 3, 3, m) and positions (njoints, 3, m) [m] at some of
+            the samples (:func:`joint_placements`).
+        samples: Which samples those are, shape (m,), increasing.
+        n: Number of samples.
+        checker: Whose geometries (their joints and placements).
+    """
+
+    def __init__(
+        self,
+        frames: tuple[np.ndarray, np.ndarray],
+        samples: np.ndarray,
+        n: int,
+        checker: CollisionChecker,
+    ) -> None:
+        self.frames, self.joints, self.placements = frames, checker._joints, checker._placement
+        rows = np.full(n, -1)
+        rows[samples] = np.arange(samples.size)
+        self.rows = rows.tolist()
+        self._laid: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+
+    def transform(self, g: int) -> Callable[[int], coal.Transform3s]:
+        """Geometry ``g``'s world placement at a sample, as a function of the sample's index."""
+        j, M, rows = int(self.joints[g]), self.placements[g], self.rows
+        if j == 0:
+            fixed = coal.Transform3s(M.rotation, M.translation)
+            return lambda k: fixed
+        if j not in self._laid:
+            R, p = self.frames[0][j], self.frames[1][j]
+            self._laid[j] = (np.ascontiguousarray(R.transpose(2, 0, 1)), np.ascontiguousarray(p.T))
+        R, p = self._laid[j]
+        if M.isIdentity():
+            return lambda k: coal.Transform3s(R[rows[k]], p[rows[k]])
+        MR, Mp = M.rotation, M.translation
+        return lambda k: coal.Transform3s(R[rows[k]] @ MR, R[rows[k]] @ Mp + p[rows[k]])
+
+
+def _levers(
+    model: pin.Model, joints: np.ndarray, centres: np.ndarray, radii: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Bounds on how far each geometry's points lie from the origins of the joints moving it.
+
+    Between a joint and the next on a chain the origins keep the length of the joint's
+    placement (plus the joint's displacement if it slides); a geometry's points lie within
+    ``|c| + r`` of its own joint, ``c`` its ball's centre in the joint's frame and ``r`` its
+    radius. A prismatic joint moves every point at its own rate: its lever is 1.
+
+    Args:
+        model: The robot's kinematic model (1-DoF joints).
+        joints: Each geometry's joint, shape (n_geoms,).
+        centres: Ball centres in their joints' frames, shape (n_geoms, 3), in [m].
+        radii: Ball radii, shape (n_geoms,), in [m].
+
+    Returns:
+        The fixed part of the levers, shape (n_v, n_geoms) in [m] (0 where the joint does not
+        move the geometry), and per (velocity, geometry, configuration index) a 1 where a
+        prismatic joint of that configuration index lies on the chain between, shape
+        (n_v, n_geoms, n_q), or an empty array when no prismatic joint does.
+    """
+    levers = np.zeros((model.nv, joints.size))
+    slides = np.zeros((model.nv, joints.size, model.nq))
+    for g, own in enumerate(int(j) for j in joints):
+        reach, i = float(np.linalg.norm(centres[g])) + float(radii[g]), own
+        passed: list[int] = []  # configuration indices of the prismatic joints passed
+        while i > 0:  # from the geometry's joint towards the root
+            prismatic = "JointModelP" in model.joints[i].shortname()
+            levers[model.idx_vs[i], g] = 1.0 if prismatic else reach
+            slides[model.idx_vs[i], g, passed] = 0.0 if prismatic else 1.0
+            reach += float(np.linalg.norm(model.jointPlacements[i].translation))
+            passed += [model.idx_qs[i]] if prismatic else []
+            i = int(model.parents[i])
+    return levers, slides if slides.any() else np.zeros((0, 0, 0))
 
 
 def _squares(vectors: np.ndarray) -> np.ndarray:
@@ -317,8 +473,8 @@ def _squares(vectors: np.ndarray) -> np.ndarray:
 
 
 def _ball(obj: pin.GeometryObject) -> tuple[float, float, float, float]:
-    """A ball holding a geometry: centre in the geometry's frame (3,) [m] and radius [m]."""
+    """A ball holding a geometry: centre in its joint's frame (3,) [m] and radius [m]."""
     shape = obj.geometry
     shape.computeLocalAABB()
-    centre = np.asarray(shape.aabb_center, dtype=float)
+    centre = obj.placement.act(np.asarray(shape.aabb_center, dtype=float))
     return (*centre, float(shape.aabb_radius))

@@ -218,7 +218,7 @@ def joint_placements(robot: RobotModel, q: np.ndarray) -> tuple[np.ndarray, np.n
     rotations[0], positions[0] = np.eye(3)[:, :, None], 0.0
     for j in range(1, model.njoints):
         placement, parent = model.jointPlacements[j], model.parents[j]
-        axis, revolute = _joint_axis(model.joints[j])
+        axis, revolute = joint_axis(model.joints[j])
         x = q[:, model.idx_qs[j]]
         R_parent = rotations[parent]
         positions[j] = _times(R_parent, placement.translation) + positions[parent]
@@ -266,7 +266,12 @@ def _turned(R: np.ndarray, c: np.ndarray, s: np.ndarray) -> np.ndarray:
     return out
 
 
-def _joint_axis(joint: pin.JointModel) -> tuple[np.ndarray, bool]:
+def joint_axis(joint: pin.JointModel) -> tuple[np.ndarray, bool]:
+    """A 1-DoF joint's unit axis (3,) in its own frame, and whether it turns (else it slides).
+
+    Internal API of :mod:`phasemp.kinematics`: the batched placements and the clearance
+    check's speed bounds use it.
+    """
     kind = joint.shortname().removeprefix("JointModel")
     unit = {"X": (1.0, 0.0, 0.0), "Y": (0.0, 1.0, 0.0), "Z": (0.0, 0.0, 1.0)}
     if kind in ("RX", "RY", "RZ", "PX", "PY", "PZ"):

@@ -242,21 +242,36 @@ class ProMP:
         timing: BetaPhase | None,
     ) -> np.ndarray:
         """Rows of Phi or of its time derivatives (chain rule through the phase), (n, n_basis)."""
-        if isinstance(derivative, bool) or derivative not in (0, 1, 2, 3):
-            raise InvalidParameterError(f"expected derivative 0, 1, 2 or 3, got {derivative!r}")
-        p, pd, pdd, *rest = self._phases(phase, t, timing, jerk=derivative == 3)
-        feats = self.basis.features_and_derivatives(p, max_derivative=derivative)
-        if derivative == 0:
-            return feats[0]
-        if derivative == 1:
-            return feats[1] * pd[:, None]
-        if derivative == 2:
-            return feats[2] * (pd**2)[:, None] + feats[1] * pdd[:, None]
-        return (
-            feats[3] * (pd**3)[:, None]
-            + 3.0 * feats[2] * (pd * pdd)[:, None]
-            + feats[1] * rest[0][:, None]
-        )
+        return self._time_features(phase, t, derivative, timing)[derivative]
+
+    def _time_features(
+        self,
+        phase: ArrayLike | None,
+        t: ArrayLike | None,
+        max_derivative: int,
+        timing: BetaPhase | None,
+    ) -> list[np.ndarray]:
+        """Rows of Phi and of its time derivatives up to ``max_derivative``: each (n, n_basis).
+
+        The time derivatives by the chain rule through the phase, from one evaluation of the
+        features and their phase derivatives.
+        """
+        if isinstance(max_derivative, bool) or max_derivative not in (0, 1, 2, 3):
+            raise InvalidParameterError(f"expected derivative 0, 1, 2 or 3, got {max_derivative!r}")
+        p, pd, pdd, *rest = self._phases(phase, t, timing, jerk=max_derivative == 3)
+        feats = self.basis.features_and_derivatives(p, max_derivative=max_derivative)
+        out = [feats[0]]
+        if max_derivative >= 1:
+            out.append(feats[1] * pd[:, None])
+        if max_derivative >= 2:
+            out.append(feats[2] * (pd**2)[:, None] + feats[1] * pdd[:, None])
+        if max_derivative == 3:
+            out.append(
+                feats[3] * (pd**3)[:, None]
+                + 3.0 * feats[2] * (pd * pdd)[:, None]
+                + feats[1] * rest[0][:, None]
+            )
+        return out
 
     def design_matrix(
         self,
@@ -302,6 +317,41 @@ class ProMP:
         """
         rows = self._features_in_time(phase, t, derivative, timing)
         return rows @ self.mean_w_.reshape(self.n_dims_, -1).T
+
+    def mean_and_derivatives(
+        self, t: ArrayLike, max_derivative: int = 3, timing: BetaPhase | None = None
+    ) -> list[np.ndarray]:
+        """Mean positions and their time derivatives at times ``t``, from one feature pass.
+
+        Equal to ``[mean(t=t, derivative=k, timing=timing) for k in range(max_derivative + 1)]``
+        at a quarter to a half of its cost (the features and their phase derivatives once).
+
+        Args:
+            t: Times, shape (n,), in [s].
+            max_derivative: Highest time derivative, 0 to 3.
+            timing: Phase profile; defaults to :attr:`reference_timing_`.
+
+        Returns:
+            ``max_derivative + 1`` arrays of shape (n, n_dims): positions, velocities [1/s],
+            accelerations [1/s^2], jerks [1/s^3], in units of y.
+        """
+        if isinstance(max_derivative, bool) or max_derivative not in (0, 1, 2, 3):
+            raise InvalidParameterError(f"expected derivative 0, 1, 2 or 3, got {max_derivative!r}")
+        p, pd, pdd, *rest = self._phases(None, t, timing, jerk=max_derivative == 3)
+        feats = self.basis.features_and_derivatives(p, max_derivative=max_derivative)
+        # Derivatives in phase first, then the chain rule on (n, n_dims) rather than on rows
+        weights = self.mean_w_.reshape(self.n_dims_, -1).T
+        y = [f @ weights for f in feats]
+        out = y[:1]
+        if max_derivative >= 1:
+            out.append(y[1] * pd[:, None])
+        if max_derivative >= 2:
+            out.append(y[2] * (pd * pd)[:, None] + y[1] * pdd[:, None])
+        if max_derivative == 3:
+            out.append(
+                y[3] * (pd**3)[:, None] + y[2] * (3.0 * pd * pdd)[:, None] + y[1] * rest[0][:, None]
+            )
+        return out
 
     def cov(
         self,

@@ -1,5 +1,6 @@
 """Tests of link spheres, joint frames (kinematics/collision.py), the exact check (clearance.py)."""
 
+import coal
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -13,6 +14,7 @@ from phasemp.kinematics.collision import (
     placed,
 )
 from phasemp.kinematics.obstacles import Sphere
+from phasemp.kinematics.robot import RobotModel
 from phasemp.robots import load_robot
 
 
@@ -110,3 +112,104 @@ def test_the_exact_check_finds_the_minimum_of_every_sample(robot, configurations
     np.testing.assert_array_equal(report.pair_distances < 0.02, brute < 0.02)
     assert report.clear == bool(np.all(brute >= 0.02))
     assert report.obstacle_distances[0] < 0.02 and brute[checker.n_self :].min() < 0.02
+
+
+SLIDER = """<?xml version="1.0"?>
+<robot name="slider">
+  <link name="base"><collision><geometry><box size="0.2 0.2 0.1"/></geometry></collision></link>
+  <link name="arm">
+    <collision><origin xyz="0.15 0 0"/><geometry><box size="0.3 0.05 0.05"/></geometry></collision>
+  </link>
+  <link name="slide">
+    <collision><origin xyz="0.1 0 0" rpy="0.3 0 0"/><geometry><box size="0.2 0.04 0.04"/></geometry>
+    </collision>
+  </link>
+  <link name="tool">
+    <collision><origin xyz="0 0 0.1"/><geometry><box size="0.03 0.03 0.2"/></geometry></collision>
+  </link>
+  <joint name="turn" type="revolute">
+    <parent link="base"/><child link="arm"/><origin xyz="0 0 0.1"/><axis xyz="0 0 1"/>
+    <limit lower="-2" upper="2" velocity="1" effort="10"/>
+  </joint>
+  <joint name="reach" type="prismatic">
+    <parent link="arm"/><child link="slide"/><origin xyz="0.3 0 0"/><axis xyz="1 0 0"/>
+    <limit lower="-0.1" upper="0.4" velocity="0.5" effort="10"/>
+  </joint>
+  <joint name="tilt" type="revolute">
+    <parent link="slide"/><child link="tool"/><origin xyz="0.2 0 0"/><axis xyz="0 0.6 0.8"/>
+    <limit lower="-2" upper="2" velocity="1" effort="10"/>
+  </joint>
+</robot>
+"""
+
+
+@pytest.fixture(scope="module", params=["panda", "ur5", "slider"])
+def any_robot(request, tmp_path_factory):
+    """The registry's arms and a revolute-prismatic-revolute chain of boxes."""
+    if request.param != "slider":
+        return load_robot(request.param)
+    path = tmp_path_factory.mktemp("slider") / "slider.urdf"
+    path.write_text(SLIDER)
+    return RobotModel.from_urdf(path, ee_frame="tool")
+
+
+def test_speed_bounds_hold_for_every_point_of_every_geometry(any_robot):
+    """The bound against the speeds of every vertex, by central differences in time.
+
+    A point's speed is convex in the point, so a convex geometry's fastest point is a vertex.
+    Motions of all joints at once, and of each joint alone from near its upper limits (a
+    prismatic joint then stretches the chain as far as it goes): there the bound of a turning
+    joint is its rate times a distance from the joint's origin, near the true one.
+    """
+    robot = any_robot
+    lo, hi = robot.lower_position_limits, robot.upper_position_limits
+    rng = np.random.default_rng(7)
+    rest = lo + rng.uniform(0.8, 0.95, robot.n_q) * (hi - lo)
+    motions = [(np.ones(robot.n_q), lo + 0.5 * (hi - lo), 0.45)]
+    motions += [(np.eye(robot.n_q)[j], rest, 0.04) for j in range(robot.n_q)]
+    checker = CollisionChecker(robot, [Sphere(np.array([0.3, 0.0, 0.3]), 0.05)])
+    ratios = []
+    for moved, centre, amplitude in motions:
+        phase, rate = rng.uniform(0, 2 * np.pi, robot.n_q), rng.uniform(2.0, 6.0, robot.n_q)
+
+        def motion(t, moved=moved, centre=centre, amplitude=amplitude, phase=phase, rate=rate):
+            angle = np.outer(t, rate) + phase
+            q = centre + moved * amplitude * np.sin(angle) * (hi - lo)
+            return q, moved * amplitude * np.cos(angle) * rate * (hi - lo)
+
+        t = np.arange(100) / 1000.0
+        bounds = checker.speed_bounds(t, *motion(t))
+        fastest = _vertex_speeds(robot, checker.geometry, motion, t[::9])
+        assert np.all(fastest <= bounds[:, ::9] * (1 + 1e-6) + 1e-9)
+        moving = fastest > 1e-3
+        ratios.append(np.median(bounds[:, ::9][moving] / fastest[moving]))
+    # not so loose that it certifies nothing: one joint at a time, within a factor of 2
+    assert max(ratios[1:]) < 2.0, ratios
+
+
+def _vertex_speeds(robot, geometry, motion, t, h=1e-6):
+    """Largest speed of a vertex of each geometry at times t (n,): (n_geoms, n) [m/s]."""
+    data, gdata = robot.model.createData(), pin.GeometryData(geometry)
+
+    def vertices(time):
+        pin.updateGeometryPlacements(robot.model, data, geometry, gdata, motion(time)[0][0])
+        return [
+            _vertices(o.geometry) @ M.rotation.T + M.translation
+            for o, M in zip(geometry.geometryObjects, gdata.oMg, strict=True)
+        ]
+
+    out = np.zeros((len(geometry.geometryObjects), t.size))
+    for k, time in enumerate(t):
+        ahead, behind = vertices(np.array([time + h])), vertices(np.array([time - h]))
+        for g, (p, m) in enumerate(zip(ahead, behind, strict=True)):
+            out[g, k] = np.linalg.norm(p - m, axis=1).max() / (2 * h)
+    return out
+
+
+def _vertices(shape):
+    if isinstance(shape, coal.Box):
+        corners = np.array(np.meshgrid([-1, 1], [-1, 1], [-1, 1])).reshape(3, -1).T
+        return corners * np.asarray(shape.halfSide)
+    if isinstance(shape, coal.Sphere):
+        return np.zeros((1, 3))  # world-fixed here: only its centre is asked to keep still
+    return np.asarray(shape.points(), dtype=float)

@@ -165,6 +165,20 @@ def test_velocity_mean_is_the_time_derivative_of_the_mean(model):
     np.testing.assert_allclose(model.mean(t=t, derivative=3), numeric3, atol=1e-4 * scale)
 
 
+def test_mean_and_derivatives_in_one_pass_equal_each_derivative_asked_alone(model):
+    rng = np.random.default_rng(4)
+    timing = model.sample_timing(1, rng)[0]  # a profile of its own: onset, duration, shape
+    t = np.sort(rng.uniform(-0.2, 1.4, 200)) * model.reference_timing_.t_end
+    for k in range(4):
+        together = model.mean_and_derivatives(t, k, timing)
+        assert len(together) == k + 1
+        for d, values in enumerate(together):
+            alone = model.mean(t=t, derivative=d, timing=timing)
+            np.testing.assert_allclose(values, alone, rtol=1e-12, atol=1e-12 * np.abs(alone).max())
+    with pytest.raises(InvalidParameterError, match="derivative 0, 1, 2 or 3"):
+        model.mean_and_derivatives(t, 4)
+
+
 def test_log_likelihood_matches_the_dense_gaussian(model):
     demo = parabolas(5, n_train=2).train[0]
     t, y = demo.t[::10], demo.y[::10]

@@ -12,8 +12,10 @@ bounds each pair's distance from below over the block (less what the pair can cl
 block). Where that bound cannot decide, the exact coal distance ``d`` at a sample also certifies
 the next ``|d - margin| / (V dt)`` samples, ``V`` a bound on how fast any point of the two
 bodies approaches the other (from the joint speeds and the distances of the geometry from the
-joint origins, inflated by 10%): conservative advancement. Only the blocks' middle samples and
-the samples coal is asked about are placed.
+joint axes, inflated by 10%; only the joints that move one body and not the other count):
+conservative advancement. Only the blocks' middle samples and the samples coal is asked about
+are placed, and an obstacle's pairs are measured in increasing order of their bounds, each only
+while it could still be the obstacle's nearest.
 """
 
 from __future__ import annotations
@@ -49,15 +51,19 @@ class ClearanceReport:
             ``obstacle_<k>``), or ``None``.
         closest_time: Time of ``min_distance``, in [s], or ``None``.
         obstacle_distances: Smallest distance of the robot to each obstacle, shape
-            (n_obstacles,), in [m].
-
-    Distances of pairs that stay farther than the margin plus the checker's horizon are lower
-    bounds (from bounding balls), not computed exactly.
+            (n_obstacles,), in [m] (exact where it is below the margin plus the checker's
+            horizon).
         margin: The clearance asked for, in [m].
         n_exact: Number of exact (coal) distances computed.
         pair_distances: Smallest distance of each pair, shape (n_pairs,), in [m] (pairs in the
             checker's order: the SRDF's, then robot-obstacle).
         pair_margins: The clearance each pair had to keep, shape (n_pairs,), in [m].
+
+    A pair's distance is the smallest exact one found at the samples coal was asked about,
+    where its bounding balls come within its margin (an obstacle's pairs: its margin plus the
+    horizon) and where it could be its obstacle's nearest pair; elsewhere it is a lower bound
+    from the balls, above the margin. Either way it is below the margin exactly when some
+    sample is too near.
     """
 
     min_distance: float
@@ -88,9 +94,10 @@ class CollisionChecker:
     Args:
         robot: The robot; its ``collision_model`` (and collision pairs from its SRDF).
         obstacles: Obstacles in the world frame.
-        horizon: Distance beyond the margin up to which robot-obstacle distances are computed
-            exactly (farther ones, and self-collision pairs beyond their margin, are only
-            bounded), in [m].
+        horizon: Distance beyond the margin up to which each obstacle's distance from the
+            robot is computed exactly (of its pairs, those that cannot be its nearest one, or
+            stay farther, and self-collision pairs beyond their margin, are only bounded), in
+            [m].
     """
 
     def __init__(
@@ -175,41 +182,61 @@ class CollisionChecker:
             The report; a pair's distance is below its margin exactly when some sample is too
             near.
         """
-        a, b = self.pairs[:, 0], self.pairs[:, 1]
         dt = float(t[1] - t[0]) if t.size > 1 else 1.0
         margins = np.full(self.pairs.shape[0], float(margin))
         if self_margins is not None:
             margins[: self.n_self] = self_margins
         horizons = np.where(np.arange(margins.size) >= self.n_self, self.horizon, 0.0)
-        middles, centres, blocked = self._blocks(q, qd, dt)
-        blocked *= _SAFETY
-        lower = self._lower_bounds(centres, blocked.max(axis=1).T, dt)
-        speeds = np.ascontiguousarray(blocked.reshape(-1, blocked.shape[2])[: t.size].T)
+        middles, centres, rates, levers = self._blocks(q, qd, dt)
+        lower = self._lower_bounds(centres, _SAFETY * (rates @ levers).max(axis=1).T, dt)
         near = lower < (margins + horizons)[:, None]  # blocks where the ball bound cannot decide
         blocks = lower.argmin(axis=1)
         distances, samples = lower[np.arange(blocks.size), blocks], middles[blocks]
         undecided = np.flatnonzero(near.any(axis=1))
-        fine = np.repeat(near[undecided], _BLOCK, axis=1)[:, : t.size]  # their samples
-        wanted = np.flatnonzero(fine.any(axis=0))
-        poses = _Poses(joint_placements(self.robot, q[wanted]), wanted, t.size, self)
+        undecided = undecided[np.argsort(distances[undecided], kind="stable")]
         n_exact = 0
-        for i, row in zip(undecided, fine, strict=True):
-            far = np.where(near[i], np.inf, lower[i]).min()  # a lower bound where not near
-            speed = speeds[a[i]] + speeds[b[i]]
-            exact, sample, count = self._advance(
-                int(i), poses, np.flatnonzero(row), speed, (float(margins[i]), dt)
+        poses, nearest = _Poses(self, q), np.full(len(self.obstacles), np.inf)
+        for i in undecided:  # in increasing order of their bounds
+            owner = self.pairs[i, 1] - self.n_robot if i >= self.n_self else -1
+            if owner >= 0 and distances[i] >= max(margins[i], nearest[owner]):
+                continue  # clear of its margin, and not its obstacle's nearest: its bound stays
+            bounds = np.where(near[i], np.inf, lower[i])  # lower bounds where not near
+            speed = _SAFETY * self._approach(int(i), rates, levers)[: t.size]
+            fine = np.flatnonzero(np.repeat(near[i], _BLOCK)[: t.size])
+            exact, sample, count = self._advance(int(i), poses, fine, speed, (margins[i], dt))
+            far = int(np.argmin(bounds))
+            distances[i], samples[i] = (
+                (exact, sample) if exact < bounds[far] else (bounds[far], middles[far])
             )
-            if exact < far:
-                distances[i], samples[i] = exact, sample
-            else:
-                distances[i] = far
+            if owner >= 0:
+                nearest[owner] = min(nearest[owner], distances[i])
             n_exact += count
         return self._report(t, distances, samples, margins, float(margin), n_exact)
+
+    def _approach(self, pair: int, rates: np.ndarray, levers: np.ndarray) -> np.ndarray:
+        """A bound on how fast a pair's geometries approach each other, (n_blocks * _BLOCK,).
+
+        The joints that move both geometries move them rigidly together: only the joints that
+        move one and not the other count (all of a robot geometry's joints against an obstacle).
+
+        Args:
+            pair: The pair.
+            rates: Joint speeds ``|qd|`` by blocks, shape (n_blocks, _BLOCK, n_v).
+            levers: The blocks' levers, shape (n_blocks, n_v, n_geoms) (:meth:`_speeds`).
+
+        Returns:
+            The bound at every sample, in [m/s] (0 past the last sample).
+        """
+        a, b = self.pairs[pair]
+        moves = self._levers > 0.0
+        only_a, only_b = moves[:, a] & ~moves[:, b], moves[:, b] & ~moves[:, a]
+        weights = levers[:, :, a] * only_a + levers[:, :, b] * only_b
+        return np.einsum("msv,mv->ms", rates, weights).ravel()
 
     def speed_bounds(self, t: np.ndarray, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
         """Bounds on the speed of any point of each geometry at each sample of a motion.
 
-        The bounds :meth:`check` advances with (before its 10 % inflation).
+        The bounds of the broad phase of :meth:`check` (before its 10 % inflation).
 
         Args:
             t: Sample times, shape (n,), in [s], uniformly spaced.
@@ -220,24 +247,25 @@ class CollisionChecker:
             The bounds, shape (n_geoms, n), in [m/s] (world-fixed geometries: 0).
         """
         dt = float(t[1] - t[0]) if t.size > 1 else 1.0
-        blocked = self._blocks(q, qd, dt)[2]
-        return blocked.reshape(-1, blocked.shape[2])[: t.size].T
+        _, _, rates, levers = self._blocks(q, qd, dt)
+        speeds = rates @ levers
+        return speeds.reshape(-1, speeds.shape[2])[: t.size].T
 
     def _blocks(
         self, q: np.ndarray, qd: np.ndarray, dt: float
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Middle samples of the blocks, the balls there and the speed bounds.
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Middle samples of the blocks, the balls there and the speed bounds' factors.
 
         Returns:
             The blocks' middle samples (n_blocks,), the ball centres there (n_geoms, 3,
-            n_blocks) [m] and the speed bounds (n_blocks, _BLOCK, n_geoms) [m/s]
-            (:meth:`_speeds`).
+            n_blocks) [m], and the joint speeds (n_blocks, _BLOCK, n_v) and levers (n_blocks,
+            n_v, n_geoms) [m] of the speed bounds (:meth:`_speeds`).
         """
         n_blocks = -(-q.shape[0] // _BLOCK)
         middles = np.minimum(np.arange(n_blocks) * _BLOCK + _BLOCK // 2, q.shape[0] - 1)
         frames = joint_placements(self.robot, q[middles])
         centres = self._centres(frames)
-        return middles, centres, self._speeds(q, qd, (*frames, centres), dt)
+        return middles, centres, *self._speeds(q, qd, (*frames, centres), dt)
 
     def _lower_bounds(self, centres: np.ndarray, fastest: np.ndarray, dt: float) -> np.ndarray:
         """Lower bounds of every pair's distance over blocks of :data:`_BLOCK` samples.
@@ -306,7 +334,7 @@ class CollisionChecker:
         qd: np.ndarray,
         middle: tuple[np.ndarray, np.ndarray, np.ndarray],
         dt: float,
-    ) -> np.ndarray:
+    ) -> tuple[np.ndarray, np.ndarray]:
         """Bounds on the speed of any point of each geometry, by blocks of :data:`_BLOCK`.
 
         ``sum_j |qd_j| L_jg`` over the joints ``j`` moving geometry ``g``: a point ``x`` moves
@@ -328,8 +356,10 @@ class CollisionChecker:
             dt: Time between samples, in [s].
 
         Returns:
-            The bounds at every sample, shape (n_blocks, _BLOCK, n_geoms), in [m/s] (0 past
-            the last sample).
+            ``|qd|`` by blocks, shape (n_blocks, _BLOCK, n_v) (0 past the last sample), and
+            each block's ``L``, shape (n_blocks, n_v, n_geoms) in [m] (1 for a prismatic
+            joint's own geometries): their product is the bound, (n_blocks, _BLOCK, n_geoms)
+            in [m/s].
         """
         levers = self._levers
         if self._slides.size:
@@ -340,14 +370,14 @@ class CollisionChecker:
         rates = rates.reshape(n_blocks, _BLOCK, -1)
         drift = (2.0 * (_BLOCK // 2) * dt) * (rates @ levers).max(axis=1)  # (n_blocks, n_geoms)
         joints, geometries, v = self._turning
-        axes = np.einsum("cijm,cj->cim", middle[0][joints], self._axes)  # in the world
-        at_middle = np.sqrt(
-            _squares(np.cross(axes, middle[2][geometries] - middle[1][joints], axis=1))
-        )
+        R, u = middle[0][joints], self._axes[:, :, None]  # the axes in the world:
+        axes = R[:, :, 0] * u[:, 0:1] + R[:, :, 1] * u[:, 1:2] + R[:, :, 2] * u[:, 2:3]
+        arms = middle[2][geometries] - middle[1][joints]  # (n_turning, 3, n_blocks)
+        at_middle = np.sqrt((_squares(arms) - np.sum(axes * arms, axis=1) ** 2).clip(0.0))
         at_middle += self._radii[geometries, None] + drift[:, geometries].T
         block_levers = np.repeat(levers[None], n_blocks, axis=0)
         block_levers[:, v, geometries] = np.minimum(levers[v, geometries][:, None], at_middle).T
-        return rates @ block_levers
+        return rates, block_levers
 
     def _advance(
         self,
@@ -387,46 +417,40 @@ class CollisionChecker:
 class _Poses:
     """World placements of geometries at single samples, as coal transforms.
 
-    A joint's rotations and positions are laid out sample-first on the first call that needs
-    them; a geometry with the identity placement (every hull: it is built in its joint's frame)
-    then takes its joint's placement as it is, one fixed to the world a constant transform, and
-    any other one its placement composed at the sample (about 2 us).
+    Pinocchio's forward kinematics at each sample asked (about 3 us on the Panda; the check
+    asks a few hundred, where placing every sample of a motion the batched way costs 1 us a
+    sample, thousands of them). A geometry with the identity placement (every hull: it is
+    built in its joint's frame) takes its joint's placement as it is, one fixed to the world a
+    constant transform, any other one its placement composed.
 
     Args:
-        frames: Joint rotations (njoints, 3, 3, m) and positions (njoints, 3, m) [m] at some of
-            the samples (:func:`joint_placements`).
-        samples: Which samples those are, shape (m,), increasing.
-        n: Number of samples.
         checker: Whose geometries (their joints and placements).
+        q: The motion's configurations, shape (n, n_q), in [rad].
     """
 
-    def __init__(
-        self,
-        frames: tuple[np.ndarray, np.ndarray],
-        samples: np.ndarray,
-        n: int,
-        checker: CollisionChecker,
-    ) -> None:
-        self.frames, self.joints, self.placements = frames, checker._joints, checker._placement
-        rows = np.full(n, -1)
-        rows[samples] = np.arange(samples.size)
-        self.rows = rows.tolist()
-        self._laid: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+    def __init__(self, checker: CollisionChecker, q: np.ndarray) -> None:
+        self.model, self.q = checker.robot.model, q
+        self.data = self.model.createData()
+        self.joints, self.placements = checker._joints, checker._placement
+        self.sample = -1  # the sample self.data holds
 
     def transform(self, g: int) -> Callable[[int], coal.Transform3s]:
         """Geometry ``g``'s world placement at a sample, as a function of the sample's index."""
-        j, M, rows = int(self.joints[g]), self.placements[g], self.rows
+        j, M = int(self.joints[g]), self.placements[g]
         if j == 0:
             fixed = coal.Transform3s(M.rotation, M.translation)
             return lambda k: fixed
-        if j not in self._laid:
-            R, p = self.frames[0][j], self.frames[1][j]
-            self._laid[j] = (np.ascontiguousarray(R.transpose(2, 0, 1)), np.ascontiguousarray(p.T))
-        R, p = self._laid[j]
         if M.isIdentity():
-            return lambda k: coal.Transform3s(R[rows[k]], p[rows[k]])
-        MR, Mp = M.rotation, M.translation
-        return lambda k: coal.Transform3s(R[rows[k]] @ MR, R[rows[k]] @ Mp + p[rows[k]])
+            M = None
+
+        def at(k: int) -> coal.Transform3s:
+            if k != self.sample:
+                pin.forwardKinematics(self.model, self.data, self.q[k])
+                self.sample = k
+            T = self.data.oMi[j] if M is None else self.data.oMi[j] * M
+            return coal.Transform3s(T.rotation, T.translation)
+
+        return at
 
 
 def _levers(

@@ -213,3 +213,40 @@ def _vertices(shape):
     if isinstance(shape, coal.Sphere):
         return np.zeros((1, 3))  # world-fixed here: only its centre is asked to keep still
     return np.asarray(shape.points(), dtype=float)
+
+
+def test_an_obstacle_within_the_horizon_gets_an_exact_distance_of_its_nearest_pair(robot):
+    """Of an obstacle's pairs only those that could be its nearest are measured exactly: the
+    obstacle's distance is still an exact distance at a sample, never below the true one."""
+    q0, q1 = robot.random_configuration(11, n_steps=2)
+    s = np.linspace(0.0, 1.0, 300)
+    q = q0 + np.outer(s, q1 - q0)
+    qd, t = np.tile((q1 - q0) / 0.3, (300, 1)), s * 0.3
+    tip = robot.frame_position(q[150])
+    out = np.array([tip[0], tip[1], 0.0]) / np.linalg.norm(tip[:2])
+    for reach in np.arange(0.08, 0.5, 0.02):  # outwards from the tip until clear of the margin
+        checker = CollisionChecker(robot, [Sphere(tip + reach * out, 0.05)])
+        exact = _obstacle_distances(robot, checker, q)
+        if exact.min() > 0.04:
+            break
+    true = exact.min()
+    assert true < 0.1  # within the horizon
+    report = checker.check(t, q, qd, 0.02, np.zeros(checker.n_self))
+    found = report.obstacle_distances[0]
+    assert true - 1e-7 <= found < 0.12
+    assert np.abs(exact - found).min() < 1e-7  # an exact distance, not a ball's bound
+    alone = CollisionChecker(robot).check(t, q, qd, 0.02, np.zeros(checker.n_self))
+    assert report.n_exact - alone.n_exact < exact.size // 10  # the obstacle's own share
+
+
+def _obstacle_distances(robot, checker, q):
+    """Exact distance of every robot-obstacle pair at every sample: (n, n_pairs) [m]."""
+    data, gdata = robot.model.createData(), pin.GeometryData(checker.geometry)
+    out = np.empty((q.shape[0], checker.pairs.shape[0] - checker.n_self))
+    for k in range(q.shape[0]):
+        pin.updateGeometryPlacements(robot.model, data, checker.geometry, gdata, q[k])
+        for i in range(checker.n_self, checker.pairs.shape[0]):
+            out[k, i - checker.n_self] = pin.computeDistance(
+                checker.geometry, gdata, i
+            ).min_distance
+    return out

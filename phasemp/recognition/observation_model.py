@@ -60,16 +60,18 @@ class _BasisGroup:
     """Classes that share a basis, laid out for :meth:`ObservationModel._moments_at`.
 
     ``classes`` (k_g,) their indices; ``mean_w`` (nb, d * k_g), the means' weights as columns,
-    dimension-major; ``blocks`` (nb, n_pairs * k_g * nb), the cov_w blocks of the lower-triangle
-    pairs of dimensions as columns, so that one matrix product with the features gives
-    ``cov_w_block Phi`` of every pair and class; ``cov_y`` those entries of cov_y,
+    dimension-major; ``quadratic`` (nb (nb + 1) / 2, n_pairs * k_g), the cov_w blocks of the
+    lower-triangle pairs of dimensions as columns over the products ``Phi_i Phi_j``, ``i <= j``
+    (``upper``: those ``i`` and ``j``), so that one matrix product with the products gives
+    ``Phi^T cov_w_block Phi`` of every pair and class; ``cov_y`` those entries of cov_y,
     (n_pairs, 1, k_g).
     """
 
     basis: GaussianBasis
     classes: np.ndarray
     mean_w: np.ndarray
-    blocks: np.ndarray
+    quadratic: np.ndarray
+    upper: tuple[np.ndarray, np.ndarray]
     cov_y: np.ndarray
 
 
@@ -257,17 +259,19 @@ class ObservationModel:
     def _group_moments(g: _BasisGroup, phase: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """:meth:`_moments_at` of the classes of one group, (d, n, k_g) and (n_pairs, n, k_g).
 
-        Two matrix products with the features: ``Phi mean_w`` and ``cov_w_block Phi`` of every
-        pair and class; then ``Phi^T (cov_w_block Phi)`` elementwise. On 30 classes of 2-D
-        with 15 basis functions a 401-sample batch took 3.1 ms against 44 ms for elementwise
-        products over (pair, sample, class, basis, basis), one sample 19 us against 58 us
-        (medians, one run each); the two agree to 1e-16 absolute.
+        Two matrix products: ``Phi mean_w``, and the products ``Phi_i Phi_j`` (``i <= j``)
+        with the blocks' symmetric parts (off the diagonal twice) for ``Phi^T cov_w_block Phi``.
+        On 30 classes of 2-D with 15 basis functions, against ``cov_w_block Phi`` by one product
+        and ``Phi^T`` of it elementwise, timed in alternation on one BLAS thread: a 401-sample
+        batch 0.65 ms against 3.2 ms, one sample 13.3 us against 16.9 us (elementwise products
+        over (pair, sample, class, basis, basis) had taken 44 ms and 58 us); they agree to
+        1e-17 absolute.
         """
         f = g.basis.features_at(phase)  # Phi (Eq. 2), (n, nb)
-        n, nb, k = len(f), g.mean_w.shape[0], len(g.classes)
+        n, k = len(f), len(g.classes)
         mean = (f @ g.mean_w).reshape(n, -1, k)  # (n, d, k_g)
-        half = (f @ g.blocks).reshape(n, -1, k, nb)  # (n, n_pairs, k_g, nb)
-        cov = np.add.reduce(half * f[:, None, None, :], axis=-1)  # (n, n_pairs, k_g)
+        products = f[:, g.upper[0]] * f[:, g.upper[1]]  # (n, nb (nb + 1) / 2)
+        cov = (products @ g.quadratic).reshape(n, -1, k)  # (n, n_pairs, k_g)
         cov = np.transpose(cov, (1, 0, 2)) + g.cov_y
         return np.transpose(mean, (1, 0, 2)), cov
 
@@ -283,13 +287,17 @@ class ObservationModel:
             ms = [self.models[i] for i in idx]
             mean_w = np.stack([m.mean_w_.reshape(d, nb) for m in ms], axis=1)  # (d, k_g, nb)
             blocks = np.stack([m.cov_w_.reshape(d, nb, d, nb)[rows, :, cols] for m in ms], 1)
+            up, low = np.triu_indices(nb)  # blocks (n_pairs, k_g, nb, nb): both their entries
+            twice = np.where(up == low, 1.0, 2.0)
+            quadratic = twice * 0.5 * (blocks[..., up, low] + blocks[..., low, up])
             cov_y = np.stack([m.cov_y_[rows, cols] for m in ms], axis=1)  # (n_pairs, k_g)
             groups.append(
                 _BasisGroup(
                     basis=ms[0].basis,
                     classes=np.array(idx),
                     mean_w=np.ascontiguousarray(mean_w.reshape(-1, nb).T),
-                    blocks=np.ascontiguousarray(blocks.reshape(-1, nb).T),
+                    quadratic=np.ascontiguousarray(quadratic.reshape(-1, up.size).T),
+                    upper=(up, low),
                     cov_y=np.ascontiguousarray(cov_y[:, None]),
                 )
             )

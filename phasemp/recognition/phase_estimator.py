@@ -57,6 +57,10 @@ def _windows(t: np.ndarray, y: np.ndarray, window: int, start: int = 0) -> np.nd
     movement the window is padded with the first sample. Shape (n_steps - start,
     1 + window * n_dims).
     """
+    if start == len(t) - 1:  # one row, a stream's update
+        first = start - window + 1
+        past = y[first:] if first >= 0 else np.vstack([np.repeat(y[:1], -first, axis=0), y])
+        return np.concatenate([t[start:], past.reshape(-1)])[None, :]
     rows = np.arange(start, len(t))
     idx = np.maximum(rows[:, None] - np.arange(window - 1, -1, -1)[None, :], 0)
     return np.hstack([t[rows, None], y[idx].reshape(len(rows), -1)])

@@ -84,6 +84,14 @@ def test_a_window_longer_than_the_demonstration_is_edge_padded(fitted_estimator)
     assert fitted_estimator.predict(t[:1], y[:1]).shape == (1,)
 
 
+def test_the_last_window_alone_is_the_last_row_of_all_windows():
+    """A stream's update asks for the last row only (its own path): the same row, padded too."""
+    rng = np.random.default_rng(2)
+    for n in (1, 4, 19, 20, 21, 60):
+        t, y = np.sort(rng.random(n)), rng.normal(size=(n, 3))
+        np.testing.assert_array_equal(_windows(t, y, 20, n - 1), _windows(t, y, 20)[-1:])
+
+
 def test_missing_samples_give_nan_for_the_windows_that_hold_them(estimator_data, fitted_estimator):
     demo = estimator_data[2][0]
     y = demo.y.copy()

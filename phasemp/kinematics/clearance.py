@@ -216,8 +216,11 @@ class CollisionChecker:
     def _approach(self, pair: int, rates: np.ndarray, levers: np.ndarray) -> np.ndarray:
         """A bound on how fast a pair's geometries approach each other, (n_blocks * _BLOCK,).
 
-        The joints that move both geometries move them rigidly together: only the joints that
-        move one and not the other count (all of a robot geometry's joints against an obstacle).
+        The distance changes at the closest points' relative velocity along the line between
+        them, on which a joint that moves both geometries has no component (a rotation or a
+        slide of both keeps every distance): only the joints that move one and not the other
+        count, each with the bound of its own geometry's points (all of a robot geometry's
+        joints against an obstacle).
 
         Args:
             pair: The pair.

@@ -250,3 +250,31 @@ def _obstacle_distances(robot, checker, q):
                 checker.geometry, gdata, i
             ).min_distance
     return out
+
+
+def test_a_pairs_distance_changes_no_faster_than_its_approach_bound(any_robot):
+    """Only the joints that move one body of a pair and not the other count in its bound."""
+    robot = any_robot
+    lo, hi = robot.lower_position_limits, robot.upper_position_limits
+    rng = np.random.default_rng(5)
+    phase, rate = rng.uniform(0, 2 * np.pi, robot.n_q), rng.uniform(3.0, 8.0, robot.n_q)
+    t = np.arange(200) / 1000.0
+    angle = np.outer(t, rate) + phase
+    q = lo + (0.5 + 0.4 * np.sin(angle)) * (hi - lo)
+    qd = 0.4 * np.cos(angle) * rate * (hi - lo)
+    checker = CollisionChecker(robot, [Sphere(np.array([0.3, 0.0, 0.3]), 0.05)])
+    data, gdata = robot.model.createData(), pin.GeometryData(checker.geometry)
+    d = np.empty((200, checker.pairs.shape[0]))
+    for k in range(200):
+        pin.updateGeometryPlacements(robot.model, data, checker.geometry, gdata, q[k])
+        for i in range(checker.pairs.shape[0]):
+            d[k, i] = pin.computeDistance(checker.geometry, gdata, i).min_distance
+    _, _, rates, levers = checker._blocks(q, qd, 1e-3)
+    both = 0
+    for i in range(checker.pairs.shape[0]):
+        bound = checker._approach(i, rates, levers)[:200]
+        apart = (d[:-1, i] > 0) & (d[1:, i] > 0)  # a depth of penetration is another thing
+        change = np.abs(np.diff(d[:, i]))[apart] / 1e-3
+        assert np.all(change <= np.maximum(bound[:-1], bound[1:])[apart] * 1.05 + 1e-6), i
+        both += i < checker.n_self and change.size > 0
+    assert both > 0 or checker.n_self == 0

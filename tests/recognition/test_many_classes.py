@@ -113,7 +113,10 @@ def test_the_filter_is_as_accurate_as_the_integral_and_dtw_from_a_third_of_the_w
     "0.78; of the five recordings only the filter misses there, three are of class s03, whose "
     "alignment puts two of its four onsets 0.25-0.32 s before their recordings (which rest "
     "first), so that its mean at phase 0 is an extrapolation 2.5 mm off the start, which the "
-    "filter's waiting state pays for while the movement rests",
+    "filter's waiting state pays for while the movement rests. Keeping the onset of a "
+    "recording that rests first inside it (tried on a branch) gives the filter 0.82 here, but "
+    "moves shrinkage's early recognition on strokes(0) at 20 % below none (0.778 against "
+    "0.800), a property that already fails by one recording of 90 on seeds 1, 4 and 5",
 )
 def test_the_filter_is_as_accurate_as_the_integral_and_dtw_at_every_tenth(
     accuracies: dict[str, np.ndarray],

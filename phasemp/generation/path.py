@@ -22,6 +22,7 @@ import numpy as np
 from phasemp.errors import InvalidParameterError, SolverError
 from phasemp.generation.motion import Motion
 from phasemp.generation.path_functions import PathFunctions
+from phasemp.generation.path_line import path_layout
 from phasemp.generation.path_nlp import (
     OBSTACLE_SIZES,
     PathProgram,
@@ -31,7 +32,7 @@ from phasemp.generation.path_nlp import (
     tie_rows,
 )
 from phasemp.generation.path_selection import near_obstacles, near_pairs
-from phasemp.generation.path_sqp import path_layout, sqp_path
+from phasemp.generation.path_sqp import sqp_path
 from phasemp.generation.solver_cache import cached
 from phasemp.generation.solver_stats import SolverStats
 from phasemp.kinematics.collision import link_spheres

@@ -15,6 +15,17 @@ there); the curvature of the constraints is left out, which costs rate, not the 
 (the exact Lagrangian Hessian from CasADi halved the steps on the hook task but took longer
 to evaluate than the steps it saved; damped BFGS refused more steps than it saved).
 
+Without that curvature the last steps converge linearly, and mostly in two ways at once: they
+still slide along the active rows (the objective's part) and they remove the violation the
+rows' curvature left behind (the feasibility part). The two are stopped apart, as SQP codes
+do: once a step no longer held by the trust region would lower the objective by less than
+1e-7 of it (the point is optimal to that tolerance) and the violation is below 1e-6, Newton's
+method on the QP's active rows alone moves the point onto them (least-norm steps, the
+Jacobian kept: its error falls with the square of the violation). The point is taken when
+every row is then met to 1e-10 and the move changed the objective by less than 1e-7 of it;
+otherwise the steps go on. On the Panda hook task with a sphere on the path this ends after
+14 steps instead of 20, with the same objective to 2e-8 of it.
+
 Internal API of :mod:`phasemp.generation` (not re-exported).
 """
 
@@ -26,9 +37,9 @@ import numpy as np
 import qpsolvers
 
 from phasemp.generation.path_functions import PathFunctions
-from phasemp.learning.basis import GaussianBasis
+from phasemp.generation.path_line import PathLayout, WhitenedLine
 
-__all__ = ["SqpResult", "path_layout", "sqp_path"]
+__all__ = ["SqpResult", "sqp_path"]
 
 _MAX_STEPS = 60
 _PENALTY = 1e4  # weight of the worst violation per unit of the objective at the start
@@ -37,7 +48,10 @@ _STALL = 10  # steps over which a violation that does not fall means infeasible
 _RADIUS = 10.0  # initial trust region of the whitened weights
 _MIN_RADIUS = 1e-2  # smallest trust region after an accepted step
 _FEASIBLE = 1e-10  # largest constraint violation of a converged point (m, rad or m^2)
-_STILL = 1e-9  # largest relative merit decrease the model predicts at a converged point
+_STILL = 1e-9  # relative merit decrease below which a step is stationary for its weight
+_OPTIMAL = 1e-7  # relative objective decrease below which a feasible point is optimal
+_NEAR = 1e-6  # largest violation the restoration onto the active rows starts from
+_NEWTON = 3  # Newton steps of the restoration
 
 
 @dataclass(frozen=True)
@@ -47,7 +61,7 @@ class SqpResult:
     Attributes:
         x: The program's variables ``[w, phases, q at the goals, q on the grid]``.
         converged: Whether the last point meets every row to 1e-10 and no step in the trust
-            region improves the merit by more than 1e-9 of it.
+            region lowers the objective by more than 1e-7 of it.
         steps: Number of QPs solved.
         status: ``"converged"``, ``"infeasible"`` (a point where no step reduces the largest
             violation: no feasible point near), ``"qp failed"``, ``"no descent"`` or
@@ -60,23 +74,9 @@ class SqpResult:
     status: str
 
 
-@dataclass(frozen=True)
-class _Layout:
-    """Where the variables sit in the program's ``x`` and how they follow from ``w``."""
-
-    n_q: int
-    n_basis: int
-    width: float
-    cartesian: np.ndarray  # indices of the goals with a configuration variable
-    n_goals: int
-    grid: int  # 0 without configurations on the grid
-    keep: np.ndarray  # rows of g kept (not those tying configurations to the weights)
-    hard: np.ndarray  # of the kept rows, the linear equalities (rest, start): never relaxed
-
-
 def sqp_path(
     functions: PathFunctions,
-    layout: _Layout,
+    layout: PathLayout,
     x0: np.ndarray,
     bounds: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
     prior: tuple[np.ndarray, np.ndarray],
@@ -85,72 +85,70 @@ def sqp_path(
 
     Args:
         functions: The program's constraints and Jacobian at its parameters.
-        layout: The variables' layout (:func:`path_layout`).
-        x0: Initial guess of the variables.
+        layout: The variables' layout
+            (:func:`~phasemp.generation.path_line.path_layout`); the goals' phases are fixed.
+        x0: Initial guess of the variables (its phases are kept).
         bounds: ``(lbx, ubx, lbg, ubg)`` of the program.
         prior: ``(mean_w, L)`` of the learned weights, ``L L^T = cov_w`` (invertible).
 
     Returns:
         The last point and whether it converged (callers fall back to IPOPT otherwise).
     """
-    lbx, ubx, lbg, ubg = bounds
+    _, _, lbg, ubg = bounds
     mean, L = prior
-    n_w, n_g = mean.size, layout.n_goals
     lo, hi = lbg[layout.keep], ubg[layout.keep]
-    phase_lo, phase_hi = lbx[n_w : n_w + n_g], ubx[n_w : n_w + n_g]
-    z = np.linalg.solve(L, x0[:n_w] - mean)
-    phases = np.clip(x0[n_w : n_w + n_g], phase_lo, phase_hi)
-    x, g, A = _linearised(functions, layout, mean + L @ z, phases, L)
+    line = WhitenedLine(layout, x0[mean.size : mean.size + layout.n_goals], prior)
+    z = np.linalg.solve(L, x0[: mean.size] - mean)
+    g, A = line.linearised(functions, z)
     scale = 1.0 + float(z @ z)
     weight, radius = _PENALTY * scale, float(_RADIUS)
-    # The objective's Hessian; the phases (fixed here, their steps bounded to 0) get the same
-    # curvature (a near-zero one made the QP too ill-conditioned for DAQP).
-    B = 2.0 * np.eye(n_w + n_g)
     history: list[float] = []  # the largest violation after each accepted step
     for step in range(1, _MAX_STEPS + 1):
         if _stalled(history):
-            return SqpResult(x, False, step, "infeasible")
-        box = (np.maximum(phase_lo - phases, -radius), np.minimum(phase_hi - phases, radius))
-        solved = _qp(z, B, (A, g, layout.hard), (lo, hi), box, radius, weight)
+            return SqpResult(line.x(z), False, step, "infeasible")
+        solved = _qp(z, (A, g, layout.hard), (lo, hi), radius, weight)
         if solved is None:
-            return SqpResult(x, False, step, "qp failed")
-        d, _ = solved
-        dz = d[:n_w]
-        violation = _violation(g, lo, hi)
-        modelled = _violation(g + A @ d, lo, hi)
+            return SqpResult(line.x(z), False, step, "qp failed")
+        d, lam = solved
+        violation, modelled = _violation(g, lo, hi), _violation(g + A @ d, lo, hi)
         if modelled > max(violation, _FEASIBLE) and weight < _MAX_WEIGHT * scale:
             weight *= 10.0  # the step trades violation for likelihood: too weak a penalty
             continue
-        before = float(z @ z) + weight * violation
-        model = float(z @ z + 2.0 * z @ dz + 0.5 * d @ B @ d) + weight * modelled
-        predicted = before - model
+        objective = float(z @ z)
+        gain = -float(2.0 * z @ d + d @ d)  # the objective's decrease the model predicts
+        held = np.abs(d).max() >= 0.5 * radius  # by the trust region, not by stationarity
+        if gain <= _OPTIMAL * (1.0 + objective) and violation <= _NEAR and not held:
+            restored = _restore(functions, line, z, (g, A, lam), (lo, hi, layout.hard))
+            if restored is not None:
+                return SqpResult(line.x(restored), True, step, "converged")
+        before = objective + weight * violation
+        predicted = gain + weight * (violation - modelled)
         if predicted <= _STILL * max(1.0, before):
             if violation <= _FEASIBLE:
-                return SqpResult(x, True, step, "converged")
-            if np.abs(d).max() >= 0.5 * radius:  # held by the trust region, not stationary
+                return SqpResult(line.x(z), True, step, "converged")
+            if held:
                 radius *= 4.0
                 continue
             if weight < _MAX_WEIGHT * scale:
                 weight *= 10.0  # stationary for this weight: a larger one may reduce it
                 continue
-            return SqpResult(x, False, step, "infeasible")  # the violation is least here
-        x_new = _variables(layout, mean + L @ (z + dz), phases + d[n_w:])
-        g_new = functions.constraints(x_new)[layout.keep]
-        after = float((z + dz) @ (z + dz)) + weight * _violation(g_new, lo, hi)
+            return SqpResult(line.x(z), False, step, "infeasible")  # the violation is least here
+        g_new = functions.constraints(line.x(z + d))[layout.keep]
+        after = float((z + d) @ (z + d)) + weight * _violation(g_new, lo, hi)
         if after > before - 0.1 * predicted + 1e-14 * before:  # (round-off in the merit)
             radius = 0.25 * float(np.abs(d).max())  # the linearisation does not hold that far
             if radius < 1e-12:
-                return SqpResult(x, False, step, "no descent")
+                return SqpResult(line.x(z), False, step, "no descent")
             continue
         step_size = float(np.abs(d).max())
         grow = before - after > 0.75 * predicted and step_size > 0.5 * radius
         # (a trust region far smaller than the step it allows made the QP degenerate for DAQP:
         # more active bounds and equalities than variables)
         radius = 4.0 * radius if grow else max(2.0 * step_size, _MIN_RADIUS)
-        z, phases = z + dz, phases + d[n_w:]
-        x, g, A = _linearised(functions, layout, mean + L @ z, phases, L)
+        z = z + d
+        g, A = line.linearised(functions, z)
         history.append(_violation(g, lo, hi))
-    return SqpResult(x, False, _MAX_STEPS, "step limit")
+    return SqpResult(line.x(z), False, _MAX_STEPS, "step limit")
 
 
 def _stalled(history: list[float]) -> bool:
@@ -164,71 +162,6 @@ def _stalled(history: list[float]) -> bool:
     return history[-1] > 1e-6 and history[-1] > (1.0 - 1e-3) * history[-_STALL]
 
 
-def path_layout(
-    n_q: int,
-    n_basis: int,
-    width: float,
-    goals: tuple,
-    grid: int,
-    rows: tuple[np.ndarray, np.ndarray],
-) -> _Layout:
-    """The layout of a program (``goals`` as in its structure, ``grid`` 0 without clearance).
-
-    ``rows`` holds the rows of ``g`` kept and, among them, the linear equalities (a mask).
-    """
-    cartesian = np.array([i for i, g in enumerate(goals) if g[0] == "cartesian"], dtype=int)
-    return _Layout(n_q, n_basis, float(width), cartesian, len(goals), int(grid), *rows)
-
-
-def _expand(layout: _Layout, features: np.ndarray) -> np.ndarray:
-    """D vec(q) / dw of configurations ``features @ Wt``: (n * n_q, n_w) for features (n, nb)."""
-    n, eye = features.shape[0], np.eye(layout.n_q)
-    out = np.einsum("jb,de->jdeb", features, eye)
-    return out.reshape(n * layout.n_q, layout.n_q * layout.n_basis)
-
-
-def _variables(layout: _Layout, w: np.ndarray, phases: np.ndarray) -> np.ndarray:
-    """The program's variables of weights and phases: the configurations are ``Psi w``."""
-    basis = GaussianBasis(layout.n_basis, layout.width)
-    Wt = w.reshape(layout.n_q, layout.n_basis).T
-    parts = [w, phases]
-    if layout.cartesian.size:
-        parts.append((basis.features(phases[layout.cartesian]) @ Wt).ravel())
-    if layout.grid:
-        parts.append((basis.features(np.linspace(0.0, 1.0, layout.grid)) @ Wt).ravel())
-    return np.concatenate(parts)
-
-
-def _linearised(
-    functions: PathFunctions, layout: _Layout, w: np.ndarray, phases: np.ndarray, L: np.ndarray
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The variables, the kept constraints and their Jacobian over (z, phases) there."""
-    x = _variables(layout, w, phases)
-    g, J = functions.jacobian(x)
-    return x, g[layout.keep], np.asarray(J @ _tangent(layout, x, L))[layout.keep]
-
-
-def _tangent(layout: _Layout, x: np.ndarray, L: np.ndarray) -> np.ndarray:
-    """Dx / d(z, phases) at ``x``: (n_x, n_w + n_goals), ``w = mean + L z``."""
-    n_w, n_g = L.shape[0], layout.n_goals
-    basis = GaussianBasis(layout.n_basis, layout.width)
-    phases = x[n_w : n_w + n_g]
-    Wt = x[:n_w].reshape(layout.n_q, layout.n_basis).T
-    blocks = [np.hstack([L, np.zeros((n_w, n_g))]), np.hstack([np.zeros((n_g, n_w)), np.eye(n_g)])]
-    if layout.cartesian.size:
-        phi, dphi = basis.features_and_derivatives(phases[layout.cartesian], 1)
-        by_phase = np.zeros((layout.cartesian.size * layout.n_q, n_g))
-        for k, i in enumerate(layout.cartesian):
-            by_phase[k * layout.n_q : (k + 1) * layout.n_q, i] = dphi[k] @ Wt
-        blocks.append(np.hstack([_expand(layout, phi) @ L, by_phase]))
-    if layout.grid:
-        phi = basis.features(np.linspace(0.0, 1.0, layout.grid))
-        blocks.append(
-            np.hstack([_expand(layout, phi) @ L, np.zeros((phi.shape[0] * layout.n_q, n_g))])
-        )
-    return np.vstack(blocks)
-
-
 def _violation(g: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> float:
     """Largest violation of ``lo <= g <= hi`` (0 when met)."""
     return float(max(0.0, np.max(g - hi, initial=0.0), np.max(lo - g, initial=0.0)))
@@ -236,16 +169,14 @@ def _violation(g: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> float:
 
 def _qp(
     z: np.ndarray,
-    B: np.ndarray,
     linearised: tuple[np.ndarray, np.ndarray, np.ndarray],
     bounds: tuple[np.ndarray, np.ndarray],
-    phase_box: tuple[np.ndarray, np.ndarray],
     radius: float,
     weight: float,
 ) -> tuple[np.ndarray, np.ndarray] | None:
-    """The step ``d = (dz, dphases)`` within the trust region ``|d|_inf <= radius``.
+    """The step ``d`` of the whitened weights within the trust region ``|d|_inf <= radius``.
 
-    It minimises ``2 z.dz + d^T B d / 2 + weight * t`` on the linearisation ``lo - t <= g +
+    It minimises ``2 z.d + d.d + weight * t`` on the linearisation ``lo - t <= g +
     A d <= hi + t`` of the rows (one slack ``t >= 0`` for all: the l-infinity merit's model, so
     the QP is feasible even where no step meets the linearisation, deep inside an obstacle or
     with a goal out of reach), the ``hard`` rows (linear equalities, met by the warm start)
@@ -261,18 +192,17 @@ def _qp(
     reach = np.abs(A).sum(axis=1) * radius
     rows = np.flatnonzero(hard | (g - lo <= reach) | (hi - g <= reach))
     Ar, gr, lr, hr, exact = A[rows], g[rows], lo[rows], hi[rows], hard[rows]
-    n_w, n = z.size, A.shape[1]
-    H = np.zeros((n + 1, n + 1))
-    H[:n, :n] = B
+    n = z.size
+    H = 2.0 * np.eye(n + 1)  # the objective's Hessian; the curvature of the rows left out
     H[n, n] = 2.0 * weight  # scaled as the slack: its unconstrained minimiser is t = -1/4
-    c = np.r_[2.0 * z, np.zeros(n - n_w), weight]
+    c = np.r_[2.0 * z, weight]
     upper, lower = ~exact & np.isfinite(hr), ~exact & np.isfinite(lr)  # an equality is both
     G = np.vstack([Ar[upper], -Ar[lower]])
     G = np.hstack([G, -np.ones((G.shape[0], 1))])
     h = np.r_[hr[upper] - gr[upper], gr[lower] - lr[lower]]
     E = np.hstack([Ar[exact], np.zeros((int(exact.sum()), 1))])
-    lb = np.r_[np.full(n_w, -radius), phase_box[0], 0.0]
-    ub = np.r_[np.full(n_w, radius), phase_box[1], np.inf]
+    lb = np.r_[np.full(n, -radius), 0.0]
+    ub = np.r_[np.full(n, radius), np.inf]
     problem = qpsolvers.Problem(H, c, G, h, E, lr[exact] - gr[exact], lb, ub)
     # DAQP keeps rows to 1e-6 by default; the goals are met to 1e-10 here (1e-13 made it fail
     # on the hook task with a sphere, 1e-11 and 1e-10 did not).
@@ -289,3 +219,43 @@ def _qp(
     lam = np.zeros(g.size)
     lam[rows] = lam_rows
     return np.asarray(solution.x)[:n], lam
+
+
+def _restore(
+    functions: PathFunctions,
+    line: WhitenedLine,
+    z: np.ndarray,
+    linear: tuple[np.ndarray, np.ndarray, np.ndarray],
+    rows: tuple[np.ndarray, np.ndarray, np.ndarray],
+) -> np.ndarray | None:
+    """``z`` moved onto the QP's active rows by least-norm Newton steps, or ``None``.
+
+    At a point where the objective no longer falls, what is left is the violation the
+    curvature of the rows left there: Newton's method on the active rows alone (as
+    equalities, the Jacobian at ``z`` kept) removes it at a rate set by that curvature times
+    the step, orders of magnitude faster than the SQP's linear tail. Accepted only when every
+    kept row is met to ``_FEASIBLE`` and the move changes the objective by less than
+    ``_OPTIMAL`` of it (the multipliers price the violation: a large one is not a tail).
+
+    Args:
+        functions: The program's constraints.
+        line: The variables as a map of ``z``.
+        z: The whitened weights, (n_w,).
+        linear: The kept rows at ``z``, their Jacobian and the QP's multipliers.
+        rows: Their bounds ``lo``, ``hi`` and the mask of the linear equalities.
+    """
+    g, A, lam = linear
+    lo, hi, hard = rows
+    target = np.where(lam > 0.0, hi, np.where(lam < 0.0, lo, np.clip(g, lo, hi)))
+    active = hard | (lam != 0.0) | (g != target)
+    At, start, moved = A[active], float(z @ z), z
+    residual = target[active] - g[active]
+    for _ in range(_NEWTON):
+        moved = moved + np.linalg.lstsq(At, residual, rcond=None)[0]
+        g_moved = functions.constraints(line.x(moved))[line.keep]
+        if abs(float(moved @ moved) - start) > _OPTIMAL * (1.0 + start):
+            return None
+        if _violation(g_moved, lo, hi) <= _FEASIBLE:
+            return moved
+        residual = target[active] - g_moved[active]
+    return None

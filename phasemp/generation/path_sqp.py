@@ -15,16 +15,16 @@ there); the curvature of the constraints is left out, which costs rate, not the 
 (the exact Lagrangian Hessian from CasADi halved the steps on the hook task but took longer
 to evaluate than the steps it saved; damped BFGS refused more steps than it saved).
 
-Without that curvature the last steps converge linearly, and mostly in two ways at once: they
-still slide along the active rows (the objective's part) and they remove the violation the
-rows' curvature left behind (the feasibility part). The two are stopped apart, as SQP codes
-do: once a step no longer held by the trust region would lower the objective by less than
-1e-7 of it (the point is optimal to that tolerance) and the violation is below 1e-6, Newton's
-method on the QP's active rows alone moves the point onto them (least-norm steps, the
-Jacobian kept: its error falls with the square of the violation). The point is taken when
-every row is then met to 1e-10 and the move changed the objective by less than 1e-7 of it;
-otherwise the steps go on. On the Panda hook task with a sphere on the path this ends after
-14 steps instead of 20, with the same objective to 2e-8 of it.
+Without that curvature the last steps converge linearly, and in two ways at once: they slide
+along the active rows (the objective's part) and remove the violation the rows' curvature left
+behind (the feasibility part). The two are stopped apart, as SQP codes do: a step splits into
+its normal part, the least-norm step onto the linearised active rows, and its tangential part
+along them; once the tangential part would lower the objective by less than 1e-7 of it (the
+point is optimal to that tolerance) and the violation is below 1e-6, Newton's method on the
+active rows alone moves the point onto them (the Jacobian kept: its error falls with the
+square of the violation), and the point is taken when every row is then met to 1e-10. On the
+Panda hook task with a sphere on the path this ends after 13 steps instead of 20, the
+objective within 4e-8 of it.
 
 Internal API of :mod:`phasemp.generation` (not re-exported).
 """
@@ -114,15 +114,13 @@ def sqp_path(
         if modelled > max(violation, _FEASIBLE) and weight < _MAX_WEIGHT * scale:
             weight *= 10.0  # the step trades violation for likelihood: too weak a penalty
             continue
-        objective = float(z @ z)
-        gain = -float(2.0 * z @ d + d @ d)  # the objective's decrease the model predicts
         held = np.abs(d).max() >= 0.5 * radius  # by the trust region, not by stationarity
-        if gain <= _OPTIMAL * (1.0 + objective) and violation <= _NEAR and not held:
-            restored = _restore(functions, line, z, (g, A, lam), (lo, hi, layout.hard))
+        if violation <= _NEAR and not held:
+            restored = _restore(functions, line, z, d, (g, A, lam), (lo, hi, layout.hard))
             if restored is not None:
                 return SqpResult(line.x(restored), True, step, "converged")
-        before = objective + weight * violation
-        predicted = gain + weight * (violation - modelled)
+        before = float(z @ z) + weight * violation
+        predicted = before - float((z + d) @ (z + d)) - weight * modelled
         if predicted <= _STILL * max(1.0, before):
             if violation <= _FEASIBLE:
                 return SqpResult(line.x(z), True, step, "converged")
@@ -225,36 +223,45 @@ def _restore(
     functions: PathFunctions,
     line: WhitenedLine,
     z: np.ndarray,
+    d: np.ndarray,
     linear: tuple[np.ndarray, np.ndarray, np.ndarray],
     rows: tuple[np.ndarray, np.ndarray, np.ndarray],
 ) -> np.ndarray | None:
-    """``z`` moved onto the QP's active rows by least-norm Newton steps, or ``None``.
+    """``z`` moved onto the QP's active rows by least-norm Newton steps, if it is optimal there.
 
-    At a point where the objective no longer falls, what is left is the violation the
-    curvature of the rows left there: Newton's method on the active rows alone (as
-    equalities, the Jacobian at ``z`` kept) removes it at a rate set by that curvature times
-    the step, orders of magnitude faster than the SQP's linear tail. Accepted only when every
-    kept row is met to ``_FEASIBLE`` and the move changes the objective by less than
-    ``_OPTIMAL`` of it (the multipliers price the violation: a large one is not a tail).
+    The QP's step ``d`` splits into a normal part ``n``, the least-norm step onto the
+    linearised active rows (multipliers non-zero, linear equalities, violated rows), and a
+    tangential part ``d - n`` along them. Once the tangential part lowers the objective by
+    less than ``_OPTIMAL`` of it, the point is optimal to that tolerance, and what is left is
+    the violation the rows' curvature left: Newton's method on the active rows alone (as
+    equalities, the Jacobian at ``z`` kept) removes it, its error falling with the square of
+    the violation, where the SQP's steps remove it at a linear rate. Accepted when every kept
+    row is then met to ``_FEASIBLE``.
 
     Args:
         functions: The program's constraints.
         line: The variables as a map of ``z``.
         z: The whitened weights, (n_w,).
-        linear: The kept rows at ``z``, their Jacobian and the QP's multipliers.
+        d: The QP's step from ``z``, (n_w,).
+        linear: The kept rows at ``z``, their Jacobian over ``z`` and the QP's multipliers.
         rows: Their bounds ``lo``, ``hi`` and the mask of the linear equalities.
+
+    Returns:
+        The restored whitened weights, or ``None`` (not optimal yet, or not restored).
     """
     g, A, lam = linear
     lo, hi, hard = rows
     target = np.where(lam > 0.0, hi, np.where(lam < 0.0, lo, np.clip(g, lo, hi)))
     active = hard | (lam != 0.0) | (g != target)
-    At, start, moved = A[active], float(z @ z), z
+    At, moved = A[active], z
     residual = target[active] - g[active]
+    normal = z + np.linalg.lstsq(At, residual, rcond=None)[0]
+    objective = float(normal @ normal)
+    if objective - float((z + d) @ (z + d)) > _OPTIMAL * (1.0 + objective):
+        return None  # the step still slides down along the active rows
     for _ in range(_NEWTON):
         moved = moved + np.linalg.lstsq(At, residual, rcond=None)[0]
         g_moved = functions.constraints(line.x(moved))[line.keep]
-        if abs(float(moved @ moved) - start) > _OPTIMAL * (1.0 + start):
-            return None
         if _violation(g_moved, lo, hi) <= _FEASIBLE:
             return moved
         residual = target[active] - g_moved[active]

@@ -21,7 +21,6 @@ import numpy as np
 
 from phasemp.errors import InvalidParameterError, SolverError
 from phasemp.generation.motion import Motion
-from phasemp.generation.path_functions import PathFunctions
 from phasemp.generation.path_line import path_layout
 from phasemp.generation.path_nlp import (
     OBSTACLE_SIZES,
@@ -29,7 +28,6 @@ from phasemp.generation.path_nlp import (
     PathStructure,
     path_solver,
     target_rows,
-    tie_rows,
 )
 from phasemp.generation.path_selection import near_obstacles, near_pairs
 from phasemp.generation.path_sqp import sqp_path
@@ -164,11 +162,11 @@ def _solve(
     start = time.perf_counter()
     if st.sqp:
         n_q = motion.robot.n_q
-        keep = np.setdiff1d(np.arange(lbg.size), tie_rows(n_q, st))
+        keep = program.keep
         rest = np.arange(sizes["goals"], sizes["goals"] + sizes["rest"])  # rest, start, ties
         rows = (keep, np.isin(keep, rest))
         layout = path_layout(n_q, st.n_basis, st.width, st.goals, st.grid, rows)
-        functions = PathFunctions(program.constraint_functions, p)
+        functions = program.functions.bind(p)
         bounds = (lbx, ubx, lbg, ubg)
         result = sqp_path(functions, layout, x0, bounds, (motion.promp.mean_w_, L))
         if result.converged or result.status == "infeasible":

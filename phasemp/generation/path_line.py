@@ -15,11 +15,12 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.sparse
 
 from phasemp.generation.path_functions import PathFunctions
 from phasemp.learning.basis import GaussianBasis
 
-__all__ = ["PathLayout", "WhitenedLine", "path_layout"]
+__all__ = ["Linearisation", "PathLayout", "WhitenedLine", "path_layout"]
 
 
 @dataclass(frozen=True)
@@ -97,7 +98,33 @@ class WhitenedLine:
         """The program's variables at whitened weights ``z``, (n_x,)."""
         return self._x0 + self._T @ z
 
-    def linearised(self, functions: PathFunctions, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """The kept constraints at ``z`` and their Jacobian over ``z``, (n_kept,), (n_kept, n_w)."""
+    def linearised(self, functions: PathFunctions, z: np.ndarray) -> Linearisation:
+        """The kept constraints at ``z``, their Jacobian over ``z`` formed row by row on demand."""
         g, J = functions.jacobian(self.x(z))
-        return g[self.keep], np.asarray(J @ self._T)[self.keep]
+        return Linearisation(g[self.keep], J, self._T)
+
+
+class Linearisation:
+    """The kept rows of the program at a point: values, and Jacobian rows over ``z`` on demand.
+
+    A QP step needs the rows of ``dg/dz = dg/dx T`` only for the rows it can reach inside its
+    trust region; forming every row took about 0.75 ms a step on the Panda with a sphere, and
+    near the solution only a few dozen of some 1800 rows are within reach. ``bound`` bounds
+    each row's ``|dg/dz|_1`` from above by ``|dg/dx| |T| 1`` (a sparse product), so a row whose
+    gap to its bounds exceeds ``bound * radius`` cannot reach them: it is left out of the QP
+    without forming its Jacobian, and is checked anyway after the step (the merit evaluates
+    every row).
+
+    Args:
+        g: The kept rows' values, (n_kept,).
+        J: Their Jacobian over the program's variables, sparse (n_kept, n_x).
+        T: ``dx / dz``, (n_x, n_w).
+    """
+
+    def __init__(self, g: np.ndarray, J: scipy.sparse.csr_matrix, T: np.ndarray) -> None:
+        self.g, self._J, self._T = g, J, T
+        self.bound = np.asarray(abs(J) @ np.abs(T).sum(axis=1))
+
+    def rows(self, rows: np.ndarray) -> np.ndarray:
+        """The Jacobian over ``z`` of the kept rows ``rows``, (rows.size, n_w)."""
+        return np.asarray(self._J[rows] @ self._T)

@@ -24,6 +24,7 @@ from typing import Any
 import casadi
 import numpy as np
 
+from phasemp.generation.path_functions import PathFunctions
 from phasemp.generation.solver_cache import borrowed
 from phasemp.generation.symbolic_basis import symbolic_features
 from phasemp.kinematics.robot import RobotModel
@@ -116,10 +117,13 @@ class PathProgram:
     Args:
         nlp: CasADi's ``{"x", "p", "f", "g"}``.
         options: ``casadi.nlpsol`` options.
+        keep: The rows of ``g`` the sequential QPs step on (not the ties, :func:`tie_rows`).
     """
 
-    def __init__(self, nlp: dict[str, casadi.SX], options: dict[str, Any]) -> None:
-        self._nlp, self._options = nlp, options
+    def __init__(
+        self, nlp: dict[str, casadi.SX], options: dict[str, Any], keep: np.ndarray
+    ) -> None:
+        self._nlp, self._options, self.keep = nlp, options, keep
 
     @cached_property
     def ipopt(self) -> casadi.Function:
@@ -127,11 +131,12 @@ class PathProgram:
         return casadi.nlpsol("refine_path", "ipopt", self._nlp, self._options)
 
     @cached_property
-    def constraint_functions(self) -> tuple[casadi.Function, casadi.Function]:
-        """``(x, p) -> g`` and ``(x, p) -> (g, dg/dx)``."""
+    def functions(self) -> PathFunctions:
+        """``g`` and the Jacobian of the kept rows, evaluated into buffers bound once."""
         x, p, g = self._nlp["x"], self._nlp["p"], self._nlp["g"]
         values = casadi.Function("path_g", [x, p], [g])
-        return values, casadi.Function("path_jac_g", [x, p], [g, casadi.jacobian(g, x)])
+        jacobian = casadi.Function("path_jac_g", [x, p], [g, casadi.jacobian(g, x)])
+        return PathFunctions((values, jacobian), self.keep)
 
 
 def path_solver(
@@ -197,7 +202,8 @@ def _build(robot: RobotModel, st: PathStructure) -> tuple[PathProgram, dict[str,
         "f": casadi.dot(d, casadi.mtimes(P, d)),
         "g": casadi.vertcat(*g),
     }
-    return PathProgram(nlp, opts), sizes
+    keep = np.setdiff1d(np.arange(sum(sizes.values())), tie_rows(n_q, st))
+    return PathProgram(nlp, opts, keep), sizes
 
 
 def _goal_rows(

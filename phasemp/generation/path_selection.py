@@ -34,8 +34,9 @@ def near_pairs(
         return ()
     phases = np.linspace(0.0, 1.0, grid)
     model = motion.promp.with_weight_distribution(motion.weights, motion.promp.cov_w_)
-    warm = _pair_gaps(motion, spheres, model.mean(phases))
-    prior = _pair_gaps(motion, spheres, motion.promp.mean(phases))
+    # The warm start's and the prior's grids in one batch of the kinematics.
+    gaps = _pair_gaps(motion, spheres, np.vstack([model.mean(phases), motion.promp.mean(phases)]))
+    warm, prior = gaps[:grid].min(axis=0), gaps[grid:].min(axis=0)
     near = np.flatnonzero((warm < clearances + horizon) & (prior >= clearances))
     return tuple((int(k), (int(spheres.pairs[k, 0]), int(spheres.pairs[k, 1]))) for k in near)
 
@@ -63,8 +64,8 @@ def _centres(motion: Motion, spheres: Any, q: np.ndarray) -> np.ndarray:
 
 
 def _pair_gaps(motion: Motion, spheres: Any, q: np.ndarray) -> np.ndarray:
-    """Smallest distance between the spheres of each pair over configurations q (n, n_q)."""
+    """Distance between the spheres of each pair at configurations q (n, n_q): (n, n_p) [m]."""
     centres = _centres(motion, spheres, q)
     a, b = spheres.pairs[:, 0], spheres.pairs[:, 1]
     gaps = np.linalg.norm(centres[:, a] - centres[:, b], axis=2)
-    return np.asarray((gaps - spheres.radii[a] - spheres.radii[b]).min(axis=0))
+    return np.asarray(gaps - spheres.radii[a] - spheres.radii[b])

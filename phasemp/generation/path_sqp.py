@@ -37,7 +37,7 @@ import numpy as np
 import qpsolvers
 
 from phasemp.generation.path_functions import PathFunctions
-from phasemp.generation.path_line import PathLayout, WhitenedLine
+from phasemp.generation.path_line import Linearisation, PathLayout, WhitenedLine
 
 __all__ = ["SqpResult", "sqp_path"]
 
@@ -99,24 +99,26 @@ def sqp_path(
     lo, hi = lbg[layout.keep], ubg[layout.keep]
     line = WhitenedLine(layout, x0[mean.size : mean.size + layout.n_goals], prior)
     z = np.linalg.solve(L, x0[: mean.size] - mean)
-    g, A = line.linearised(functions, z)
+    lin = line.linearised(functions, z)
     scale = 1.0 + float(z @ z)
     weight, radius = _PENALTY * scale, float(_RADIUS)
     history: list[float] = []  # the largest violation after each accepted step
     for step in range(1, _MAX_STEPS + 1):
         if _stalled(history):
             return SqpResult(line.x(z), False, step, "infeasible")
-        solved = _qp(z, (A, g, layout.hard), (lo, hi), radius, weight)
+        rows = _reachable(lin, (lo, hi), layout.hard, radius)
+        A, g, near = lin.rows(rows), lin.g[rows], (lo[rows], hi[rows], layout.hard[rows])
+        solved = _qp(z, (A, g, near[2]), near[:2], radius, weight)
         if solved is None:
             return SqpResult(line.x(z), False, step, "qp failed")
         d, lam = solved
-        violation, modelled = _violation(g, lo, hi), _violation(g + A @ d, lo, hi)
+        violation, modelled = _violation(lin.g, lo, hi), _violation(g + A @ d, *near[:2])
         if modelled > max(violation, _FEASIBLE) and weight < _MAX_WEIGHT * scale:
             weight *= 10.0  # the step trades violation for likelihood: too weak a penalty
             continue
         held = np.abs(d).max() >= 0.5 * radius  # by the trust region, not by stationarity
         if violation <= _NEAR and not held:
-            restored = _restore(functions, line, z, d, (g, A, lam), (lo, hi, layout.hard))
+            restored = _restore(functions, line, (z, d), (g, A, lam, rows), (near, (lo, hi)))
             if restored is not None:
                 return SqpResult(line.x(restored), True, step, "converged")
         before = float(z @ z) + weight * violation
@@ -144,8 +146,8 @@ def sqp_path(
         # more active bounds and equalities than variables)
         radius = 4.0 * radius if grow else max(2.0 * step_size, _MIN_RADIUS)
         z = z + d
-        g, A = line.linearised(functions, z)
-        history.append(_violation(g, lo, hi))
+        lin = line.linearised(functions, z)
+        history.append(_violation(lin.g, lo, hi))
     return SqpResult(line.x(z), False, _MAX_STEPS, "step limit")
 
 
@@ -178,18 +180,22 @@ def _qp(
     A d <= hi + t`` of the rows (one slack ``t >= 0`` for all: the l-infinity merit's model, so
     the QP is feasible even where no step meets the linearisation, deep inside an obstacle or
     with a goal out of reach), the ``hard`` rows (linear equalities, met by the warm start)
-    kept exactly. Rows that no step within the trust region can bring to their bounds are
-    left out.
+    kept exactly.
+
+    Args:
+        z: The whitened weights, (n_w,).
+        linearised: The rows' Jacobian over ``z`` (n_rows, n_w), values (n_rows,) and the mask
+            of the linear equalities among them.
+        bounds: The rows' bounds ``lo``, ``hi``, (n_rows,) each.
+        radius: The trust region.
+        weight: The price of the largest violation.
 
     Returns:
         The step and each row's multiplier (``2 z + A^T lambda = 0`` at a KKT point of the
         program), or ``None`` when the QP solver fails.
     """
-    A, g, hard = linearised
-    lo, hi = bounds
-    reach = np.abs(A).sum(axis=1) * radius
-    rows = np.flatnonzero(hard | (g - lo <= reach) | (hi - g <= reach))
-    Ar, gr, lr, hr, exact = A[rows], g[rows], lo[rows], hi[rows], hard[rows]
+    Ar, gr, exact = linearised
+    lr, hr = bounds
     n = z.size
     H = 2.0 * np.eye(n + 1)  # the objective's Hessian; the curvature of the rows left out
     H[n, n] = 2.0 * weight  # scaled as the slack: its unconstrained minimiser is t = -1/4
@@ -207,25 +213,36 @@ def _qp(
     solution = qpsolvers.solve_problem(problem, solver="daqp", primal_tol=1e-11)
     if not solution.found or solution.x is None:
         return None
-    lam_rows = np.zeros(rows.size)
+    lam = np.zeros(gr.size)
     k = int(upper.sum())
     if solution.z is not None:
-        lam_rows[upper] += solution.z[:k]
-        lam_rows[lower] -= solution.z[k:]
+        lam[upper] += solution.z[:k]
+        lam[lower] -= solution.z[k:]
     if solution.y is not None:
-        lam_rows[exact] += solution.y
-    lam = np.zeros(g.size)
-    lam[rows] = lam_rows
+        lam[exact] += solution.y
     return np.asarray(solution.x)[:n], lam
+
+
+def _reachable(
+    lin: Linearisation, bounds: tuple[np.ndarray, np.ndarray], hard: np.ndarray, radius: float
+) -> np.ndarray:
+    """The kept rows a step inside the trust region may bring to a bound, and the equalities.
+
+    A row further from its bounds than ``radius`` times a bound of its ``|dg/dz|_1`` stays
+    within them on the linearisation for every step with ``|d|_inf <= radius``: leaving it out
+    changes neither the QP's solution nor its multipliers.
+    """
+    lo, hi = bounds
+    reach = lin.bound * radius
+    return np.flatnonzero(hard | (lin.g - lo <= reach) | (hi - lin.g <= reach))
 
 
 def _restore(
     functions: PathFunctions,
     line: WhitenedLine,
-    z: np.ndarray,
-    d: np.ndarray,
-    linear: tuple[np.ndarray, np.ndarray, np.ndarray],
-    rows: tuple[np.ndarray, np.ndarray, np.ndarray],
+    step: tuple[np.ndarray, np.ndarray],
+    linear: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
+    bounds: tuple[tuple[np.ndarray, np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]],
 ) -> np.ndarray | None:
     """``z`` moved onto the QP's active rows by least-norm Newton steps, if it is optimal there.
 
@@ -241,20 +258,21 @@ def _restore(
     Args:
         functions: The program's constraints.
         line: The variables as a map of ``z``.
-        z: The whitened weights, (n_w,).
-        d: The QP's step from ``z``, (n_w,).
-        linear: The kept rows at ``z``, their Jacobian over ``z`` and the QP's multipliers.
-        rows: Their bounds ``lo``, ``hi`` and the mask of the linear equalities.
+        step: The whitened weights ``z`` and the QP's step ``d`` from them, (n_w,) each.
+        linear: The QP's rows at ``z``: values (n_rows,), Jacobian over ``z`` (n_rows, n_w),
+            multipliers (n_rows,) and their indices among the kept rows.
+        bounds: The QP's rows' ``lo``, ``hi`` and mask of linear equalities; every kept row's
+            ``lo`` and ``hi``.
 
     Returns:
         The restored whitened weights, or ``None`` (not optimal yet, or not restored).
     """
-    g, A, lam = linear
-    lo, hi, hard = rows
+    z, d = step
+    g, A, lam, rows = linear
+    (lo, hi, hard), (lo_all, hi_all) = bounds
     target = np.where(lam > 0.0, hi, np.where(lam < 0.0, lo, np.clip(g, lo, hi)))
     active = hard | (lam != 0.0) | (g != target)
-    At, moved = A[active], z
-    residual = target[active] - g[active]
+    At, moved, residual = A[active], z, target[active] - g[active]
     normal = z + np.linalg.lstsq(At, residual, rcond=None)[0]
     objective = float(normal @ normal)
     if objective - float((z + d) @ (z + d)) > _OPTIMAL * (1.0 + objective):
@@ -262,7 +280,7 @@ def _restore(
     for _ in range(_NEWTON):
         moved = moved + np.linalg.lstsq(At, residual, rcond=None)[0]
         g_moved = functions.constraints(line.x(moved))[line.keep]
-        if _violation(g_moved, lo, hi) <= _FEASIBLE:
+        if _violation(g_moved, lo_all, hi_all) <= _FEASIBLE:
             return moved
-        residual = target[active] - g_moved[active]
+        residual = target[active] - g_moved[rows][active]
     return None

@@ -79,6 +79,10 @@ def main() -> None:
         "  steps with the sphere, medians: "
         + ", ".join(f"{k} {1e3 * v:.1f} ms" for k, v in steps.items())
     )
+    print(
+        f"  the path's SQP: {path.iterations} QPs, {1e3 * steps['path'] / path.iterations:.1f} ms "
+        "per QP with its linearisation (the CasADi Jacobian, the rows in reach, DAQP)"
+    )
     # A motion keeps the samples of its last check: each run checks a fresh copy, so that
     # the sampling is timed too.
     check_seconds = median_seconds(lambda: motion.replaced().check(RATE), REPEATS)

@@ -24,7 +24,9 @@ point is optimal to that tolerance) and the violation is below 1e-6, Newton's me
 active rows alone moves the point onto them (the Jacobian kept: its error falls with the
 square of the violation), and the point is taken when every row is then met to 1e-10. On the
 Panda hook task with a sphere on the path this ends after 13 steps instead of 20, the
-objective within 4e-8 of it.
+objective within 5e-8 of it; a trust region that starts at the warm start's own whitened
+deviation (instead of 10 standard deviations) saves one more there, and 5 and 1 on two other
+spheres of the tests.
 
 Internal API of :mod:`phasemp.generation` (not re-exported).
 """
@@ -45,7 +47,7 @@ _MAX_STEPS = 60
 _PENALTY = 1e4  # weight of the worst violation per unit of the objective at the start
 _MAX_WEIGHT = 1e14  # largest weight, per unit of the objective at the start
 _STALL = 10  # steps over which a violation that does not fall means infeasible
-_RADIUS = 10.0  # initial trust region of the whitened weights
+_RADIUS = 10.0  # smallest initial trust region of the whitened weights
 _MIN_RADIUS = 1e-2  # smallest trust region after an accepted step
 _FEASIBLE = 1e-10  # largest constraint violation of a converged point (m, rad or m^2)
 _STILL = 1e-9  # relative merit decrease below which a step is stationary for its weight
@@ -101,7 +103,9 @@ def sqp_path(
     z = np.linalg.solve(L, x0[: mean.size] - mean)
     lin = line.linearised(functions, z)
     scale = 1.0 + float(z @ z)
-    weight, radius = _PENALTY * scale, float(_RADIUS)
+    # The trust region starts at the warm start's own whitened deviation (no smaller than 10):
+    # the goals already asked that many standard deviations of the prior.
+    weight, radius = _PENALTY * scale, max(_RADIUS, float(np.linalg.norm(z)))
     history: list[float] = []  # the largest violation after each accepted step
     for step in range(1, _MAX_STEPS + 1):
         if _stalled(history):

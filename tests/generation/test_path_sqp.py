@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 import scipy.sparse
 
 from phasemp.generation import condition_goals, new_motion, refine_path
@@ -44,3 +45,19 @@ def test_the_same_request_gives_the_same_path_with_or_without_built_solvers(hook
     assert first.stats["path"].solver == "sqp"
     assert np.array_equal(first.weights, again.weights)
     assert np.array_equal(first.weights, rebuilt.weights)
+
+
+def test_stopped_by_its_tangential_step_the_sqp_ends_where_ipopt_ends(hook, panda):
+    """The split stop (tangential gain below 1e-7, then Newton onto the active rows) costs
+    no more than 1e-6 of the objective against IPOPT's solve of the same program."""
+    target = panda.frame_position(hook.mean([0.5])[0]) + [0.05, 0.0, -0.03]
+    sphere = Sphere(panda.frame_position(hook.mean([0.3])[0]), 0.03)
+    results = []
+    for bounds in (None, (0.5, 0.5 + 1e-12)):  # a free phase in bounds too narrow to matter
+        goal = CartesianViaPoint(0.5, position=target, phase_bounds=bounds)
+        motion = new_motion(hook, panda, [goal], obstacles=[sphere])
+        results.append(refine_path(condition_goals(motion)))
+    by_sqp, by_ipopt = results
+    assert by_sqp.stats["path"].solver == "sqp" and by_ipopt.stats["path"].solver == "ipopt"
+    assert by_sqp.goal_residuals()[0, 0] <= 1e-9
+    assert by_sqp.mahalanobis == pytest.approx(by_ipopt.mahalanobis, rel=1e-6)

@@ -36,6 +36,7 @@ from phasemp.generation.solver_stats import SolverStats
 from phasemp.kinematics.collision import link_spheres
 from phasemp.kinematics.obstacles import Box, Capsule, Obstacle, Sphere
 from phasemp.learning.covariance import covariance_factor
+from phasemp.learning.promp import ProMP
 from phasemp.threads import one_blas_thread
 from phasemp.via_points import CartesianViaPoint, JointViaPoint
 
@@ -86,7 +87,9 @@ def refine_path(
     spheres = cached(("link spheres", robot), lambda: link_spheres(robot))
     clearance = motion.margin + float(inflation)
     pair_clearances = motion.self_margins()[spheres.pair_owners] + float(inflation)
-    pairs = near_pairs(motion, spheres, int(grid), pair_clearances, pair_horizon)
+    model = promp.with_weight_distribution(motion.weights, promp.cov_w_)
+    warm = model.mean(np.linspace(0.0, 1.0, int(grid)))  # (grid, n_q) [rad]
+    pairs = near_pairs(motion, spheres, warm, pair_clearances, pair_horizon)
     st = PathStructure(
         promp.basis.n_basis,
         promp.basis.width,
@@ -94,7 +97,7 @@ def refine_path(
         tuple(_goal_key(motion, goal) for goal in motion.goals),
         motion.rest,
         motion.start is not None,
-        near_obstacles(motion, spheres, int(grid), clearance, pair_horizon),
+        near_obstacles(motion, spheres, warm, clearance, pair_horizon),
         tuple(
             (float(j), *c, r)
             for j, c, r in zip(spheres.joints, spheres.centers, spheres.radii, strict=True)
@@ -119,7 +122,7 @@ def refine_path(
             pair_clearances[[k for k, _ in pairs]],
         ]
     )
-    lbx, ubx, x0 = _variables(motion, st)
+    lbx, ubx, x0 = _variables(motion, st, (model, warm))
     with path_solver(robot, st) as (program, sizes):
         lbg, ubg = _constraint_bounds(motion, sizes, int(grid), float(position_margin))
         x, g, stats = _solve(program, (st, sizes), (x0, lbx, ubx, lbg, ubg, p), motion, L)
@@ -217,19 +220,25 @@ def _obstacle_data(obstacles: tuple[Obstacle, ...], clearance: float) -> np.ndar
     return np.concatenate(parts) if parts else np.zeros(0)
 
 
-def _variables(motion: Motion, st: PathStructure) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Bounds and initial guess of ``[w, phases, q at Cartesian goals, q on the grid]``."""
+def _variables(
+    motion: Motion, st: PathStructure, warm: tuple[ProMP, np.ndarray]
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Bounds and initial guess of ``[w, phases, q at Cartesian goals, q on the grid]``.
+
+    ``warm`` holds the ProMP with the motion's weights as its mean and its configurations on
+    the grid, (grid, n_q) [rad].
+    """
     n_w = motion.promp.n_weights
     lo = np.array([g.phase_bounds[0] if g.phase_bounds else g.phase for g in motion.goals])
     hi = np.array([g.phase_bounds[1] if g.phase_bounds else g.phase for g in motion.goals])
     phases = np.clip(motion.goal_phases, lo, hi)
-    model = motion.promp.with_weight_distribution(motion.weights, motion.promp.cov_w_)
+    model, q_warm = warm
     cart = [
         p for g, p in zip(motion.goals, phases, strict=True) if isinstance(g, CartesianViaPoint)
     ]
     q_goals = model.mean(np.array(cart)).ravel() if cart else np.zeros(0)
     clearance = bool(st.obstacles or st.pairs)
-    q_grid = model.mean(np.linspace(0.0, 1.0, st.grid)).ravel() if clearance else np.zeros(0)
+    q_grid = q_warm.ravel() if clearance else np.zeros(0)
     n_q_vars = q_goals.size + q_grid.size
     lower = np.r_[np.full(n_w, -np.inf), lo, np.full(n_q_vars, -np.inf)]
     upper = np.r_[np.full(n_w, np.inf), hi, np.full(n_q_vars, np.inf)]

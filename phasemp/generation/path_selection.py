@@ -21,34 +21,37 @@ __all__ = ["near_obstacles", "near_pairs"]
 
 
 def near_pairs(
-    motion: Motion, spheres: Any, grid: int, clearances: np.ndarray, horizon: float
+    motion: Motion, spheres: Any, warm: np.ndarray, clearances: np.ndarray, horizon: float
 ) -> tuple[tuple[int, tuple[int, int]], ...]:
     """Self-collision sphere pairs within ``horizon`` [m] of their clearance on the warm start.
 
-    Each as (its index in ``spheres.pairs``, its two sphere indices); ``clearances`` holds each
+    Each as (its index in ``spheres.pairs``, its two sphere indices); ``warm`` holds the warm
+    start's configurations on a uniform phase grid, (grid, n_q) [rad]; ``clearances`` each
     sphere pair's clearance, (n_p,) [m]. A pair whose spheres come nearer than its clearance on
     the learned mean (a demonstrated, collision-free motion) is an artefact of the spheres, not
     a collision: it is left to the exact check.
     """
     if not spheres.pairs.size:
         return ()
-    phases = np.linspace(0.0, 1.0, grid)
-    model = motion.promp.with_weight_distribution(motion.weights, motion.promp.cov_w_)
+    grid = warm.shape[0]
+    prior_q = motion.promp.mean(np.linspace(0.0, 1.0, grid))
     # The warm start's and the prior's grids in one batch of the kinematics.
-    gaps = _pair_gaps(motion, spheres, np.vstack([model.mean(phases), motion.promp.mean(phases)]))
-    warm, prior = gaps[:grid].min(axis=0), gaps[grid:].min(axis=0)
-    near = np.flatnonzero((warm < clearances + horizon) & (prior >= clearances))
+    gaps = _pair_gaps(motion, spheres, np.vstack([warm, prior_q]))
+    near_warm, prior = gaps[:grid].min(axis=0), gaps[grid:].min(axis=0)
+    near = np.flatnonzero((near_warm < clearances + horizon) & (prior >= clearances))
     return tuple((int(k), (int(spheres.pairs[k, 0]), int(spheres.pairs[k, 1]))) for k in near)
 
 
 def near_obstacles(
-    motion: Motion, spheres: Any, grid: int, clearance: float, horizon: float
+    motion: Motion, spheres: Any, warm: np.ndarray, clearance: float, horizon: float
 ) -> tuple[tuple[str, tuple[int, ...]], ...]:
-    """Per obstacle its kind and the moving spheres within ``horizon`` of its clearance."""
+    """Per obstacle its kind and the moving spheres within ``horizon`` of its clearance.
+
+    ``warm`` holds the warm start's configurations on the phase grid, (grid, n_q) [rad].
+    """
     if not motion.obstacles:
         return ()
-    model = motion.promp.with_weight_distribution(motion.weights, motion.promp.cov_w_)
-    centres = _centres(motion, spheres, model.mean(np.linspace(0.0, 1.0, grid)))
+    centres = _centres(motion, spheres, warm)
     out = []
     for obstacle in motion.obstacles:
         gaps = obstacle.distance(centres).min(axis=0) - spheres.radii

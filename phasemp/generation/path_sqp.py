@@ -110,8 +110,8 @@ def sqp_path(
     for step in range(1, _MAX_STEPS + 1):
         if _stalled(history):
             return SqpResult(line.x(z), False, step, "infeasible")
-        rows = _reachable(lin, (lo, hi), layout.hard, radius)
-        A, g, near = lin.rows(rows), lin.g[rows], (lo[rows], hi[rows], layout.hard[rows])
+        rows, A = _reachable(lin, (lo, hi), layout.hard, radius)
+        g, near = lin.g[rows], (lo[rows], hi[rows], layout.hard[rows])
         solved = _qp(z, (A, g, near[2]), near[:2], radius, weight)
         if solved is None:
             return SqpResult(line.x(z), False, step, "qp failed")
@@ -229,16 +229,32 @@ def _qp(
 
 def _reachable(
     lin: Linearisation, bounds: tuple[np.ndarray, np.ndarray], hard: np.ndarray, radius: float
-) -> np.ndarray:
-    """The kept rows a step inside the trust region may bring to a bound, and the equalities.
+) -> tuple[np.ndarray, np.ndarray]:
+    """The kept rows a step inside the trust region may bring to a bound, and their Jacobian.
 
-    A row further from its bounds than ``radius`` times a bound of its ``|dg/dz|_1`` stays
-    within them on the linearisation for every step with ``|d|_inf <= radius``: leaving it out
-    changes neither the QP's solution nor its multipliers.
+    A row further from its bounds than ``radius`` times its ``|dg/dz|_1`` stays within them on
+    the linearisation for every step with ``|d|_inf <= radius``: leaving it out changes neither
+    the QP's solution nor its multipliers. The rows are chosen first by the bound of that norm
+    (:class:`~phasemp.generation.path_line.Linearisation`), which needs no Jacobian row, then
+    by the norm of the rows formed; the linear equalities always stay.
+
+    Returns:
+        The rows' indices among the kept rows, (n_rows,), and their Jacobian over ``z``,
+        (n_rows, n_w).
     """
     lo, hi = bounds
-    reach = lin.bound * radius
-    return np.flatnonzero(hard | (lin.g - lo <= reach) | (hi - lin.g <= reach))
+    rows = np.flatnonzero(_within(lin.g, bounds, hard, lin.bound * radius))
+    A = lin.rows(rows)
+    near = _within(lin.g[rows], (lo[rows], hi[rows]), hard[rows], np.abs(A).sum(axis=1) * radius)
+    return rows[near], A[near]
+
+
+def _within(
+    g: np.ndarray, bounds: tuple[np.ndarray, np.ndarray], hard: np.ndarray, reach: np.ndarray
+) -> np.ndarray:
+    """Which rows are equalities or within ``reach`` of a bound (a mask)."""
+    lo, hi = bounds
+    return np.asarray(hard | (g - lo <= reach) | (hi - g <= reach))
 
 
 def _restore(

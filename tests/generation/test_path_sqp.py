@@ -23,8 +23,9 @@ def test_rows_out_of_reach_change_neither_the_step_nor_the_multipliers():
     hard = np.r_[True, True, np.zeros(m - 2, dtype=bool)]
     z, radius, weight = rng.normal(size=n), 0.5, 1e3
     lin = Linearisation(g, scipy.sparse.csr_matrix(A), np.eye(n))
-    rows = _reachable(lin, (lo, hi), hard, radius)
+    rows, A_rows = _reachable(lin, (lo, hi), hard, radius)
     assert 2 < rows.size < m // 2
+    np.testing.assert_allclose(A_rows, A[rows])
     every = _qp(z, (A, g, hard), (lo, hi), radius, weight)
     some = _qp(z, (A[rows], g[rows], hard[rows]), (lo[rows], hi[rows]), radius, weight)
     assert every is not None and some is not None

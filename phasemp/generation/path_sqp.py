@@ -15,18 +15,11 @@ there); the curvature of the constraints is left out, which costs rate, not the 
 (the exact Lagrangian Hessian from CasADi halved the steps on the hook task but took longer
 to evaluate than the steps it saved; damped BFGS refused more steps than it saved).
 
-Without that curvature the last steps converge linearly, and in two ways at once: they slide
-along the active rows (the objective's part) and remove the violation the rows' curvature left
-behind (the feasibility part). The two are stopped apart, as SQP codes do: a step splits into
-its normal part, the least-norm step onto the linearised active rows, and its tangential part
-along them; once the tangential part would lower the objective by less than 1e-7 of it (the
-point is optimal to that tolerance) and the violation is below 1e-6, Newton's method on the
-active rows alone moves the point onto them (the Jacobian kept: its error falls with the
-square of the violation), and the point is taken when every row is then met to 1e-10. On the
-Panda hook task with a sphere on the path this ends after 13 steps instead of 20, the
-objective within 5e-8 of it; a trust region that starts at the warm start's own whitened
-deviation (instead of 10 standard deviations) saves one more there, and 5 and 1 on two other
-spheres of the tests.
+Without that curvature the tail converges linearly, so optimality and feasibility are stopped
+apart, as SQP codes do (:func:`_restore`): once a step's tangential part lowers the objective
+by less than 1e-7 of it, Newton's method on the active rows removes the violation left. On the
+Panda hook task with a sphere: 13 steps instead of 20, the objective within 5e-8 of it; a trust
+region starting at the warm start's whitened deviation saves one more.
 
 Internal API of :mod:`phasemp.generation` (not re-exported).
 """

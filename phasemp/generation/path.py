@@ -21,22 +21,22 @@ import numpy as np
 
 from phasemp.errors import InvalidParameterError, SolverError
 from phasemp.generation.motion import Motion
-from phasemp.generation.path_functions import PathFunctions
+from phasemp.generation.path_line import path_layout
 from phasemp.generation.path_nlp import (
     OBSTACLE_SIZES,
     PathProgram,
     PathStructure,
     path_solver,
     target_rows,
-    tie_rows,
 )
 from phasemp.generation.path_selection import near_obstacles, near_pairs
-from phasemp.generation.path_sqp import path_layout, sqp_path
+from phasemp.generation.path_sqp import sqp_path
 from phasemp.generation.solver_cache import cached
 from phasemp.generation.solver_stats import SolverStats
 from phasemp.kinematics.collision import link_spheres
 from phasemp.kinematics.obstacles import Box, Capsule, Obstacle, Sphere
 from phasemp.learning.covariance import covariance_factor
+from phasemp.learning.promp import ProMP
 from phasemp.threads import one_blas_thread
 from phasemp.via_points import CartesianViaPoint, JointViaPoint
 
@@ -87,7 +87,9 @@ def refine_path(
     spheres = cached(("link spheres", robot), lambda: link_spheres(robot))
     clearance = motion.margin + float(inflation)
     pair_clearances = motion.self_margins()[spheres.pair_owners] + float(inflation)
-    pairs = near_pairs(motion, spheres, int(grid), pair_clearances, pair_horizon)
+    model = promp.with_weight_distribution(motion.weights, promp.cov_w_)
+    warm = model.mean(np.linspace(0.0, 1.0, int(grid)))  # (grid, n_q) [rad]
+    pairs = near_pairs(motion, spheres, warm, pair_clearances, pair_horizon)
     st = PathStructure(
         promp.basis.n_basis,
         promp.basis.width,
@@ -95,7 +97,7 @@ def refine_path(
         tuple(_goal_key(motion, goal) for goal in motion.goals),
         motion.rest,
         motion.start is not None,
-        near_obstacles(motion, spheres, int(grid), clearance, pair_horizon),
+        near_obstacles(motion, spheres, warm, clearance, pair_horizon),
         tuple(
             (float(j), *c, r)
             for j, c, r in zip(spheres.joints, spheres.centers, spheres.radii, strict=True)
@@ -120,7 +122,7 @@ def refine_path(
             pair_clearances[[k for k, _ in pairs]],
         ]
     )
-    lbx, ubx, x0 = _variables(motion, st)
+    lbx, ubx, x0 = _variables(motion, st, (model, warm))
     with path_solver(robot, st) as (program, sizes):
         lbg, ubg = _constraint_bounds(motion, sizes, int(grid), float(position_margin))
         x, g, stats = _solve(program, (st, sizes), (x0, lbx, ubx, lbg, ubg, p), motion, L)
@@ -163,11 +165,11 @@ def _solve(
     start = time.perf_counter()
     if st.sqp:
         n_q = motion.robot.n_q
-        keep = np.setdiff1d(np.arange(lbg.size), tie_rows(n_q, st))
+        keep = program.keep
         rest = np.arange(sizes["goals"], sizes["goals"] + sizes["rest"])  # rest, start, ties
         rows = (keep, np.isin(keep, rest))
         layout = path_layout(n_q, st.n_basis, st.width, st.goals, st.grid, rows)
-        functions = PathFunctions(program.constraint_functions, p)
+        functions = program.functions.bind(p)
         bounds = (lbx, ubx, lbg, ubg)
         result = sqp_path(functions, layout, x0, bounds, (motion.promp.mean_w_, L))
         if result.converged or result.status == "infeasible":
@@ -218,19 +220,25 @@ def _obstacle_data(obstacles: tuple[Obstacle, ...], clearance: float) -> np.ndar
     return np.concatenate(parts) if parts else np.zeros(0)
 
 
-def _variables(motion: Motion, st: PathStructure) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Bounds and initial guess of ``[w, phases, q at Cartesian goals, q on the grid]``."""
+def _variables(
+    motion: Motion, st: PathStructure, warm: tuple[ProMP, np.ndarray]
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Bounds and initial guess of ``[w, phases, q at Cartesian goals, q on the grid]``.
+
+    ``warm`` holds the ProMP with the motion's weights as its mean and its configurations on
+    the grid, (grid, n_q) [rad].
+    """
     n_w = motion.promp.n_weights
     lo = np.array([g.phase_bounds[0] if g.phase_bounds else g.phase for g in motion.goals])
     hi = np.array([g.phase_bounds[1] if g.phase_bounds else g.phase for g in motion.goals])
     phases = np.clip(motion.goal_phases, lo, hi)
-    model = motion.promp.with_weight_distribution(motion.weights, motion.promp.cov_w_)
+    model, q_warm = warm
     cart = [
         p for g, p in zip(motion.goals, phases, strict=True) if isinstance(g, CartesianViaPoint)
     ]
     q_goals = model.mean(np.array(cart)).ravel() if cart else np.zeros(0)
     clearance = bool(st.obstacles or st.pairs)
-    q_grid = model.mean(np.linspace(0.0, 1.0, st.grid)).ravel() if clearance else np.zeros(0)
+    q_grid = q_warm.ravel() if clearance else np.zeros(0)
     n_q_vars = q_goals.size + q_grid.size
     lower = np.r_[np.full(n_w, -np.inf), lo, np.full(n_q_vars, -np.inf)]
     upper = np.r_[np.full(n_w, np.inf), hi, np.full(n_q_vars, np.inf)]

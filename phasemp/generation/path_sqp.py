@@ -15,6 +15,12 @@ there); the curvature of the constraints is left out, which costs rate, not the 
 (the exact Lagrangian Hessian from CasADi halved the steps on the hook task but took longer
 to evaluate than the steps it saved; damped BFGS refused more steps than it saved).
 
+Without that curvature the tail converges linearly, so optimality and feasibility are stopped
+apart, as SQP codes do (:func:`_restore`): once a step's tangential part lowers the objective
+by less than 1e-7 of it, Newton's method on the active rows removes the violation left. On the
+Panda hook task with a sphere: 13 steps instead of 20, the objective within 5e-8 of it; a trust
+region starting at the warm start's whitened deviation saves one more.
+
 Internal API of :mod:`phasemp.generation` (not re-exported).
 """
 
@@ -26,18 +32,21 @@ import numpy as np
 import qpsolvers
 
 from phasemp.generation.path_functions import PathFunctions
-from phasemp.learning.basis import GaussianBasis
+from phasemp.generation.path_line import Linearisation, PathLayout, WhitenedLine
 
-__all__ = ["SqpResult", "path_layout", "sqp_path"]
+__all__ = ["SqpResult", "sqp_path"]
 
 _MAX_STEPS = 60
 _PENALTY = 1e4  # weight of the worst violation per unit of the objective at the start
 _MAX_WEIGHT = 1e14  # largest weight, per unit of the objective at the start
 _STALL = 10  # steps over which a violation that does not fall means infeasible
-_RADIUS = 10.0  # initial trust region of the whitened weights
+_RADIUS = 10.0  # smallest initial trust region of the whitened weights
 _MIN_RADIUS = 1e-2  # smallest trust region after an accepted step
 _FEASIBLE = 1e-10  # largest constraint violation of a converged point (m, rad or m^2)
-_STILL = 1e-9  # largest relative merit decrease the model predicts at a converged point
+_STILL = 1e-9  # relative merit decrease below which a step is stationary for its weight
+_OPTIMAL = 1e-7  # relative objective decrease below which a feasible point is optimal
+_NEAR = 1e-6  # largest violation the restoration onto the active rows starts from
+_NEWTON = 3  # Newton steps of the restoration
 
 
 @dataclass(frozen=True)
@@ -47,7 +56,7 @@ class SqpResult:
     Attributes:
         x: The program's variables ``[w, phases, q at the goals, q on the grid]``.
         converged: Whether the last point meets every row to 1e-10 and no step in the trust
-            region improves the merit by more than 1e-9 of it.
+            region lowers the objective by more than 1e-7 of it.
         steps: Number of QPs solved.
         status: ``"converged"``, ``"infeasible"`` (a point where no step reduces the largest
             violation: no feasible point near), ``"qp failed"``, ``"no descent"`` or
@@ -60,23 +69,9 @@ class SqpResult:
     status: str
 
 
-@dataclass(frozen=True)
-class _Layout:
-    """Where the variables sit in the program's ``x`` and how they follow from ``w``."""
-
-    n_q: int
-    n_basis: int
-    width: float
-    cartesian: np.ndarray  # indices of the goals with a configuration variable
-    n_goals: int
-    grid: int  # 0 without configurations on the grid
-    keep: np.ndarray  # rows of g kept (not those tying configurations to the weights)
-    hard: np.ndarray  # of the kept rows, the linear equalities (rest, start): never relaxed
-
-
 def sqp_path(
     functions: PathFunctions,
-    layout: _Layout,
+    layout: PathLayout,
     x0: np.ndarray,
     bounds: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
     prior: tuple[np.ndarray, np.ndarray],
@@ -85,72 +80,72 @@ def sqp_path(
 
     Args:
         functions: The program's constraints and Jacobian at its parameters.
-        layout: The variables' layout (:func:`path_layout`).
-        x0: Initial guess of the variables.
+        layout: The variables' layout
+            (:func:`~phasemp.generation.path_line.path_layout`); the goals' phases are fixed.
+        x0: Initial guess of the variables (its phases are kept).
         bounds: ``(lbx, ubx, lbg, ubg)`` of the program.
         prior: ``(mean_w, L)`` of the learned weights, ``L L^T = cov_w`` (invertible).
 
     Returns:
         The last point and whether it converged (callers fall back to IPOPT otherwise).
     """
-    lbx, ubx, lbg, ubg = bounds
+    _, _, lbg, ubg = bounds
     mean, L = prior
-    n_w, n_g = mean.size, layout.n_goals
     lo, hi = lbg[layout.keep], ubg[layout.keep]
-    phase_lo, phase_hi = lbx[n_w : n_w + n_g], ubx[n_w : n_w + n_g]
-    z = np.linalg.solve(L, x0[:n_w] - mean)
-    phases = np.clip(x0[n_w : n_w + n_g], phase_lo, phase_hi)
-    x, g, A = _linearised(functions, layout, mean + L @ z, phases, L)
+    line = WhitenedLine(layout, x0[mean.size : mean.size + layout.n_goals], prior)
+    z = np.linalg.solve(L, x0[: mean.size] - mean)
+    lin = line.linearised(functions, z)
     scale = 1.0 + float(z @ z)
-    weight, radius = _PENALTY * scale, float(_RADIUS)
-    # The objective's Hessian; the phases (fixed here, their steps bounded to 0) get the same
-    # curvature (a near-zero one made the QP too ill-conditioned for DAQP).
-    B = 2.0 * np.eye(n_w + n_g)
+    # The trust region starts at the warm start's own whitened deviation (no smaller than 10):
+    # the goals already asked that many standard deviations of the prior.
+    weight, radius = _PENALTY * scale, max(_RADIUS, float(np.linalg.norm(z)))
     history: list[float] = []  # the largest violation after each accepted step
     for step in range(1, _MAX_STEPS + 1):
         if _stalled(history):
-            return SqpResult(x, False, step, "infeasible")
-        box = (np.maximum(phase_lo - phases, -radius), np.minimum(phase_hi - phases, radius))
-        solved = _qp(z, B, (A, g, layout.hard), (lo, hi), box, radius, weight)
+            return SqpResult(line.x(z), False, step, "infeasible")
+        rows, A = _reachable(lin, (lo, hi), layout.hard, radius)
+        g, near = lin.g[rows], (lo[rows], hi[rows], layout.hard[rows])
+        solved = _qp(z, (A, g, near[2]), near[:2], radius, weight)
         if solved is None:
-            return SqpResult(x, False, step, "qp failed")
-        d, _ = solved
-        dz = d[:n_w]
-        violation = _violation(g, lo, hi)
-        modelled = _violation(g + A @ d, lo, hi)
+            return SqpResult(line.x(z), False, step, "qp failed")
+        d, lam = solved
+        violation, modelled = _violation(lin.g, lo, hi), _violation(g + A @ d, *near[:2])
         if modelled > max(violation, _FEASIBLE) and weight < _MAX_WEIGHT * scale:
             weight *= 10.0  # the step trades violation for likelihood: too weak a penalty
             continue
+        held = np.abs(d).max() >= 0.5 * radius  # by the trust region, not by stationarity
+        if violation <= _NEAR and not held:
+            restored = _restore(functions, line, (z, d), (g, A, lam, rows), (near, (lo, hi)))
+            if restored is not None:
+                return SqpResult(line.x(restored), True, step, "converged")
         before = float(z @ z) + weight * violation
-        model = float(z @ z + 2.0 * z @ dz + 0.5 * d @ B @ d) + weight * modelled
-        predicted = before - model
+        predicted = before - float((z + d) @ (z + d)) - weight * modelled
         if predicted <= _STILL * max(1.0, before):
             if violation <= _FEASIBLE:
-                return SqpResult(x, True, step, "converged")
-            if np.abs(d).max() >= 0.5 * radius:  # held by the trust region, not stationary
+                return SqpResult(line.x(z), True, step, "converged")
+            if held:
                 radius *= 4.0
                 continue
             if weight < _MAX_WEIGHT * scale:
                 weight *= 10.0  # stationary for this weight: a larger one may reduce it
                 continue
-            return SqpResult(x, False, step, "infeasible")  # the violation is least here
-        x_new = _variables(layout, mean + L @ (z + dz), phases + d[n_w:])
-        g_new = functions.constraints(x_new)[layout.keep]
-        after = float((z + dz) @ (z + dz)) + weight * _violation(g_new, lo, hi)
+            return SqpResult(line.x(z), False, step, "infeasible")  # the violation is least here
+        g_new = functions.constraints(line.x(z + d))[layout.keep]
+        after = float((z + d) @ (z + d)) + weight * _violation(g_new, lo, hi)
         if after > before - 0.1 * predicted + 1e-14 * before:  # (round-off in the merit)
             radius = 0.25 * float(np.abs(d).max())  # the linearisation does not hold that far
             if radius < 1e-12:
-                return SqpResult(x, False, step, "no descent")
+                return SqpResult(line.x(z), False, step, "no descent")
             continue
         step_size = float(np.abs(d).max())
         grow = before - after > 0.75 * predicted and step_size > 0.5 * radius
         # (a trust region far smaller than the step it allows made the QP degenerate for DAQP:
         # more active bounds and equalities than variables)
         radius = 4.0 * radius if grow else max(2.0 * step_size, _MIN_RADIUS)
-        z, phases = z + dz, phases + d[n_w:]
-        x, g, A = _linearised(functions, layout, mean + L @ z, phases, L)
-        history.append(_violation(g, lo, hi))
-    return SqpResult(x, False, _MAX_STEPS, "step limit")
+        z = z + d
+        lin = line.linearised(functions, z)
+        history.append(_violation(lin.g, lo, hi))
+    return SqpResult(line.x(z), False, _MAX_STEPS, "step limit")
 
 
 def _stalled(history: list[float]) -> bool:
@@ -164,71 +159,6 @@ def _stalled(history: list[float]) -> bool:
     return history[-1] > 1e-6 and history[-1] > (1.0 - 1e-3) * history[-_STALL]
 
 
-def path_layout(
-    n_q: int,
-    n_basis: int,
-    width: float,
-    goals: tuple,
-    grid: int,
-    rows: tuple[np.ndarray, np.ndarray],
-) -> _Layout:
-    """The layout of a program (``goals`` as in its structure, ``grid`` 0 without clearance).
-
-    ``rows`` holds the rows of ``g`` kept and, among them, the linear equalities (a mask).
-    """
-    cartesian = np.array([i for i, g in enumerate(goals) if g[0] == "cartesian"], dtype=int)
-    return _Layout(n_q, n_basis, float(width), cartesian, len(goals), int(grid), *rows)
-
-
-def _expand(layout: _Layout, features: np.ndarray) -> np.ndarray:
-    """D vec(q) / dw of configurations ``features @ Wt``: (n * n_q, n_w) for features (n, nb)."""
-    n, eye = features.shape[0], np.eye(layout.n_q)
-    out = np.einsum("jb,de->jdeb", features, eye)
-    return out.reshape(n * layout.n_q, layout.n_q * layout.n_basis)
-
-
-def _variables(layout: _Layout, w: np.ndarray, phases: np.ndarray) -> np.ndarray:
-    """The program's variables of weights and phases: the configurations are ``Psi w``."""
-    basis = GaussianBasis(layout.n_basis, layout.width)
-    Wt = w.reshape(layout.n_q, layout.n_basis).T
-    parts = [w, phases]
-    if layout.cartesian.size:
-        parts.append((basis.features(phases[layout.cartesian]) @ Wt).ravel())
-    if layout.grid:
-        parts.append((basis.features(np.linspace(0.0, 1.0, layout.grid)) @ Wt).ravel())
-    return np.concatenate(parts)
-
-
-def _linearised(
-    functions: PathFunctions, layout: _Layout, w: np.ndarray, phases: np.ndarray, L: np.ndarray
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The variables, the kept constraints and their Jacobian over (z, phases) there."""
-    x = _variables(layout, w, phases)
-    g, J = functions.jacobian(x)
-    return x, g[layout.keep], np.asarray(J @ _tangent(layout, x, L))[layout.keep]
-
-
-def _tangent(layout: _Layout, x: np.ndarray, L: np.ndarray) -> np.ndarray:
-    """Dx / d(z, phases) at ``x``: (n_x, n_w + n_goals), ``w = mean + L z``."""
-    n_w, n_g = L.shape[0], layout.n_goals
-    basis = GaussianBasis(layout.n_basis, layout.width)
-    phases = x[n_w : n_w + n_g]
-    Wt = x[:n_w].reshape(layout.n_q, layout.n_basis).T
-    blocks = [np.hstack([L, np.zeros((n_w, n_g))]), np.hstack([np.zeros((n_g, n_w)), np.eye(n_g)])]
-    if layout.cartesian.size:
-        phi, dphi = basis.features_and_derivatives(phases[layout.cartesian], 1)
-        by_phase = np.zeros((layout.cartesian.size * layout.n_q, n_g))
-        for k, i in enumerate(layout.cartesian):
-            by_phase[k * layout.n_q : (k + 1) * layout.n_q, i] = dphi[k] @ Wt
-        blocks.append(np.hstack([_expand(layout, phi) @ L, by_phase]))
-    if layout.grid:
-        phi = basis.features(np.linspace(0.0, 1.0, layout.grid))
-        blocks.append(
-            np.hstack([_expand(layout, phi) @ L, np.zeros((phi.shape[0] * layout.n_q, n_g))])
-        )
-    return np.vstack(blocks)
-
-
 def _violation(g: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> float:
     """Largest violation of ``lo <= g <= hi`` (0 when met)."""
     return float(max(0.0, np.max(g - hi, initial=0.0), np.max(lo - g, initial=0.0)))
@@ -236,56 +166,134 @@ def _violation(g: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> float:
 
 def _qp(
     z: np.ndarray,
-    B: np.ndarray,
     linearised: tuple[np.ndarray, np.ndarray, np.ndarray],
     bounds: tuple[np.ndarray, np.ndarray],
-    phase_box: tuple[np.ndarray, np.ndarray],
     radius: float,
     weight: float,
 ) -> tuple[np.ndarray, np.ndarray] | None:
-    """The step ``d = (dz, dphases)`` within the trust region ``|d|_inf <= radius``.
+    """The step ``d`` of the whitened weights within the trust region ``|d|_inf <= radius``.
 
-    It minimises ``2 z.dz + d^T B d / 2 + weight * t`` on the linearisation ``lo - t <= g +
+    It minimises ``2 z.d + d.d + weight * t`` on the linearisation ``lo - t <= g +
     A d <= hi + t`` of the rows (one slack ``t >= 0`` for all: the l-infinity merit's model, so
     the QP is feasible even where no step meets the linearisation, deep inside an obstacle or
     with a goal out of reach), the ``hard`` rows (linear equalities, met by the warm start)
-    kept exactly. Rows that no step within the trust region can bring to their bounds are
-    left out.
+    kept exactly.
+
+    Args:
+        z: The whitened weights, (n_w,).
+        linearised: The rows' Jacobian over ``z`` (n_rows, n_w), values (n_rows,) and the mask
+            of the linear equalities among them.
+        bounds: The rows' bounds ``lo``, ``hi``, (n_rows,) each.
+        radius: The trust region.
+        weight: The price of the largest violation.
 
     Returns:
         The step and each row's multiplier (``2 z + A^T lambda = 0`` at a KKT point of the
         program), or ``None`` when the QP solver fails.
     """
-    A, g, hard = linearised
-    lo, hi = bounds
-    reach = np.abs(A).sum(axis=1) * radius
-    rows = np.flatnonzero(hard | (g - lo <= reach) | (hi - g <= reach))
-    Ar, gr, lr, hr, exact = A[rows], g[rows], lo[rows], hi[rows], hard[rows]
-    n_w, n = z.size, A.shape[1]
-    H = np.zeros((n + 1, n + 1))
-    H[:n, :n] = B
+    Ar, gr, exact = linearised
+    lr, hr = bounds
+    n = z.size
+    H = 2.0 * np.eye(n + 1)  # the objective's Hessian; the curvature of the rows left out
     H[n, n] = 2.0 * weight  # scaled as the slack: its unconstrained minimiser is t = -1/4
-    c = np.r_[2.0 * z, np.zeros(n - n_w), weight]
+    c = np.r_[2.0 * z, weight]
     upper, lower = ~exact & np.isfinite(hr), ~exact & np.isfinite(lr)  # an equality is both
     G = np.vstack([Ar[upper], -Ar[lower]])
     G = np.hstack([G, -np.ones((G.shape[0], 1))])
     h = np.r_[hr[upper] - gr[upper], gr[lower] - lr[lower]]
     E = np.hstack([Ar[exact], np.zeros((int(exact.sum()), 1))])
-    lb = np.r_[np.full(n_w, -radius), phase_box[0], 0.0]
-    ub = np.r_[np.full(n_w, radius), phase_box[1], np.inf]
+    lb = np.r_[np.full(n, -radius), 0.0]
+    ub = np.r_[np.full(n, radius), np.inf]
     problem = qpsolvers.Problem(H, c, G, h, E, lr[exact] - gr[exact], lb, ub)
     # DAQP keeps rows to 1e-6 by default; the goals are met to 1e-10 here (1e-13 made it fail
     # on the hook task with a sphere, 1e-11 and 1e-10 did not).
     solution = qpsolvers.solve_problem(problem, solver="daqp", primal_tol=1e-11)
     if not solution.found or solution.x is None:
         return None
-    lam_rows = np.zeros(rows.size)
+    lam = np.zeros(gr.size)
     k = int(upper.sum())
     if solution.z is not None:
-        lam_rows[upper] += solution.z[:k]
-        lam_rows[lower] -= solution.z[k:]
+        lam[upper] += solution.z[:k]
+        lam[lower] -= solution.z[k:]
     if solution.y is not None:
-        lam_rows[exact] += solution.y
-    lam = np.zeros(g.size)
-    lam[rows] = lam_rows
+        lam[exact] += solution.y
     return np.asarray(solution.x)[:n], lam
+
+
+def _reachable(
+    lin: Linearisation, bounds: tuple[np.ndarray, np.ndarray], hard: np.ndarray, radius: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """The kept rows a step inside the trust region may bring to a bound, and their Jacobian.
+
+    A row further from its bounds than ``radius`` times its ``|dg/dz|_1`` stays within them on
+    the linearisation for every step with ``|d|_inf <= radius``: leaving it out changes neither
+    the QP's solution nor its multipliers. The rows are chosen first by the bound of that norm
+    (:class:`~phasemp.generation.path_line.Linearisation`), which needs no Jacobian row, then
+    by the norm of the rows formed; the linear equalities always stay.
+
+    Returns:
+        The rows' indices among the kept rows, (n_rows,), and their Jacobian over ``z``,
+        (n_rows, n_w).
+    """
+    lo, hi = bounds
+    rows = np.flatnonzero(_within(lin.g, bounds, hard, lin.bound * radius))
+    A = lin.rows(rows)
+    near = _within(lin.g[rows], (lo[rows], hi[rows]), hard[rows], np.abs(A).sum(axis=1) * radius)
+    return rows[near], A[near]
+
+
+def _within(
+    g: np.ndarray, bounds: tuple[np.ndarray, np.ndarray], hard: np.ndarray, reach: np.ndarray
+) -> np.ndarray:
+    """Which rows are equalities or within ``reach`` of a bound (a mask)."""
+    lo, hi = bounds
+    return np.asarray(hard | (g - lo <= reach) | (hi - g <= reach))
+
+
+def _restore(
+    functions: PathFunctions,
+    line: WhitenedLine,
+    step: tuple[np.ndarray, np.ndarray],
+    linear: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
+    bounds: tuple[tuple[np.ndarray, np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]],
+) -> np.ndarray | None:
+    """``z`` moved onto the QP's active rows by least-norm Newton steps, if it is optimal there.
+
+    The QP's step ``d`` splits into a normal part ``n``, the least-norm step onto the
+    linearised active rows (multipliers non-zero, linear equalities, violated rows), and a
+    tangential part ``d - n`` along them. Once the tangential part lowers the objective by
+    less than ``_OPTIMAL`` of it, the point is optimal to that tolerance, and what is left is
+    the violation the rows' curvature left: Newton's method on the active rows alone (as
+    equalities, the Jacobian at ``z`` kept) removes it, its error falling with the square of
+    the violation, where the SQP's steps remove it at a linear rate. Accepted when every kept
+    row is then met to ``_FEASIBLE``.
+
+    Args:
+        functions: The program's constraints.
+        line: The variables as a map of ``z``.
+        step: The whitened weights ``z`` and the QP's step ``d`` from them, (n_w,) each.
+        linear: The QP's rows at ``z``: values (n_rows,), Jacobian over ``z`` (n_rows, n_w),
+            multipliers (n_rows,) and their indices among the kept rows.
+        bounds: The QP's rows' ``lo``, ``hi`` and mask of linear equalities; every kept row's
+            ``lo`` and ``hi``.
+
+    Returns:
+        The restored whitened weights, or ``None`` (not optimal yet, or not restored).
+    """
+    z, d = step
+    g, A, lam, rows = linear
+    (lo, hi, hard), (lo_all, hi_all) = bounds
+    target = np.where(lam > 0.0, hi, np.where(lam < 0.0, lo, np.clip(g, lo, hi)))
+    active = hard | (lam != 0.0) | (g != target)
+    At, moved, residual = A[active], z, target[active] - g[active]
+    normal = z + np.linalg.lstsq(At, residual, rcond=None)[0]
+    objective = float(normal @ normal)
+    if objective - float((z + d) @ (z + d)) > _OPTIMAL * (1.0 + objective):
+        return None  # the step still slides down along the active rows
+    for _ in range(_NEWTON):
+        moved = moved + np.linalg.lstsq(At, residual, rcond=None)[0]
+        g_moved = functions.constraints(line.x(moved))[line.keep]
+        if _violation(g_moved, lo_all, hi_all) <= _FEASIBLE:
+            return moved
+        residual = target[active] - g_moved[rows][active]
+    return None

@@ -4,10 +4,13 @@ docs/design.md, "Timing and constraints". :func:`refine_timing` takes a :class:`
 path (weights) is chosen and returns it with the profile (duration, onset, shape) that
 minimises ``duration_weight * D / D_mean + timing_weight * 0.5 |theta - mean|^2_{cov^-1}``
 (``theta = D``, or ``(D, a, b)`` with a free shape, against the learned timing) under the limits
-on a grid and the goals' times (:mod:`phasemp.generation.timing_nlp`). The limits are then
-checked at the controller's rate by the exact derivatives; where a sample between the grid's
-points exceeds one, the program's limits are tightened by that ratio and it is solved again, so
-the returned motion keeps every limit at every sample of the check.
+on a grid and the goals' times (:mod:`phasemp.generation.timing_nlp`). With the shape fixed,
+each joint's limits in the program are first divided by how much higher the path peaks between
+the grid's points than on them (the same for every duration: :func:`between_grid_ratios`), so
+that one solve keeps them everywhere. The limits are then checked at the controller's rate by
+the exact derivatives; where a sample still exceeds one, the program's limits are tightened by
+that ratio and it is solved again, so the returned motion keeps every limit at every sample of
+the check.
 """
 
 from __future__ import annotations
@@ -22,7 +25,11 @@ from phasemp.errors import InvalidParameterError, SolverError
 from phasemp.generation.motion import Motion
 from phasemp.generation.solver_stats import SolverStats
 from phasemp.generation.timing_nlp import TimingStructure, timing_solver
-from phasemp.generation.timing_nlp_data import fastest_duration, problem_data
+from phasemp.generation.timing_nlp_data import (
+    between_grid_ratios,
+    fastest_duration,
+    problem_data,
+)
 from phasemp.learning.phase import BetaPhase
 from phasemp.threads import one_blas_thread
 
@@ -82,6 +89,8 @@ def refine_timing(
         (float(np.clip(v, lo, hi)) for v in motion.promp.shape_) if free else motion.promp.shape_
     )
     inverse = 1.0 / np.array([limits.of_derivative(k) for k in (1, 2, 3)])
+    if not free:  # what the motion reaches between the grid's points, ahead of the check
+        inverse = inverse * between_grid_ratios(motion, (a0, b0), st.grid) * (1.0 + 1e-5)
     for _ in range(_ROUNDS):
         values, x0, lower, upper = problem_data(
             motion, st, (a0, b0), inverse, (duration_weight, timing_weight), timed

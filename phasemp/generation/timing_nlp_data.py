@@ -5,8 +5,8 @@ fills it, keyed by the names of its blocks: the grid's feature derivatives and b
 the initial shape, the limit ratios, the timing prior, the goal times, a feasible initial guess
 and the variable bounds.
 
-Internal API of :mod:`phasemp.generation` (not re-exported): :func:`grid_terms`,
-:func:`problem_data`, :func:`timing_prior`.
+Internal API of :mod:`phasemp.generation` (not re-exported): :func:`between_grid_ratios`,
+:func:`grid_terms`, :func:`problem_data`, :func:`timing_prior`.
 """
 
 from __future__ import annotations
@@ -21,7 +21,7 @@ from phasemp.generation.timing_nlp import EDGE, TimingStructure
 from phasemp.learning.phase import BetaPhase
 from phasemp.learning.promp import ProMP
 
-__all__ = ["grid_terms", "problem_data", "timing_prior"]
+__all__ = ["between_grid_ratios", "grid_terms", "problem_data", "timing_prior"]
 
 
 def timing_prior(promp: ProMP) -> tuple[np.ndarray, np.ndarray]:
@@ -58,16 +58,8 @@ def grid_terms(
         steps, (grid - 2,); ``v_max``, ``a_max``, ``j_max``: the largest ratios for a unit
         duration per grid point, (grid,).
     """
-    unit = BetaPhase(shape[0], shape[1], 0.0, 0.0, 1.0)  # s is the time of this profile
     s = np.linspace(0.0, 1.0, grid)
-    phase = unit.phase(s)
-    feats = motion.promp.basis.features_and_derivatives(phase, max_derivative=3)
-    W = motion.weights.reshape(motion.robot.n_q, -1).T
-    V1, V2, V3 = (F @ W for F in feats[1:])
-    f, fp, fpp = unit.phase_velocity(s), unit.phase_acceleration(s), unit.phase_jerk(s)
-    vel = V1 * f[:, None]
-    acc = V2 * (f**2)[:, None] + V1 * fp[:, None]
-    jerk = V3 * (f**3)[:, None] + 3.0 * V2 * (f * fp)[:, None] + V1 * fpp[:, None]
+    phase, (V1, V2, V3), (f, fp, fpp), (vel, acc, jerk) = _in_unit_time(motion, shape, s)
     return {
         "V1": V1,
         "V2": V2,
@@ -124,6 +116,63 @@ def problem_data(
     lower = {"D": 1e-3 * mean[0], "u": u_lo, "s": EDGE}
     upper = {"D": 1e3 * mean[0], "u": u_hi, "s": 1.0 - EDGE}
     return values, x0, lower, upper
+
+
+def between_grid_ratios(motion: Motion, shape: tuple[float, float], grid: int) -> np.ndarray:
+    """How much higher each joint's speed, acceleration and jerk peak than on the grid.
+
+    With the shape fixed, the duration scales the k-th derivative of the whole motion by
+    ``D^-k``, so the ratio of a joint's largest magnitude over all of ``s`` in [0, 1] to its
+    largest on the program's grid holds for every duration: the program's limits divided by
+    it hold at every sample of any check. The largest magnitude is found on a grid four times
+    finer, then on 65 points across the two cells around each of its maxima (a step of
+    1/12672 of the motion on the default grid; against 65539 uniform points the hook task's
+    peaks fall short by at most 5e-7 relative, with 33 points by 2.2e-6, on the finer grid
+    alone by 5e-4).
+
+    Args:
+        motion: The motion (its weights and basis).
+        shape: The profile shape ``(a, b)``.
+        grid: Number of grid points of the program (uniform in s).
+
+    Returns:
+        The ratios, shape (3, n_q), >= 1: velocity, acceleration, jerk.
+    """
+    fine = 4
+    s = np.linspace(0.0, 1.0, fine * (grid - 1) + 1)
+    coarse = np.abs(np.stack(_in_unit_time(motion, shape, s)[3]))  # (3, n, n_q)
+    peak = coarse.max(axis=1)
+    step = s[1]
+    best = coarse.argmax(axis=1).ravel()  # (3 * n_q,)
+    local = np.clip(s[best][:, None] + np.linspace(-step, step, 65), 0.0, 1.0)
+    values = np.stack(_in_unit_time(motion, shape, local.ravel())[3])  # (3, m, n_q)
+    values = np.abs(values).reshape(3, len(best), 65, -1)
+    k, j = np.divmod(np.arange(len(best)), coarse.shape[2])
+    refined = values[k, np.arange(len(best)), :, j].max(axis=1).reshape(peak.shape)
+    on_grid = coarse[:, ::fine].max(axis=1)
+    return np.maximum(np.maximum(peak, refined) / np.maximum(on_grid, 1e-300), 1.0)
+
+
+def _in_unit_time(
+    motion: Motion, shape: tuple[float, float], s: np.ndarray
+) -> tuple[np.ndarray, list[np.ndarray], list[np.ndarray], list[np.ndarray]]:
+    """The motion over the normalised time ``s`` (n,) of a unit duration.
+
+    Returns:
+        The phases (n,); ``Psi^(k) w`` for k = 1, 2, 3, each (n, n_q); the beta density and
+        its two derivatives, each (n,); the velocity, acceleration and jerk per unit duration,
+        each (n, n_q).
+    """
+    unit = BetaPhase(shape[0], shape[1], 0.0, 0.0, 1.0)  # s is the time of this profile
+    phase = unit.phase(s)
+    feats = motion.promp.basis.features_and_derivatives(phase, max_derivative=3)
+    W = motion.weights.reshape(motion.robot.n_q, -1).T
+    V1, V2, V3 = (F @ W for F in feats[1:])
+    f, fp, fpp = unit.phase_velocity(s), unit.phase_acceleration(s), unit.phase_jerk(s)
+    vel = V1 * f[:, None]
+    acc = V2 * (f**2)[:, None] + V1 * fp[:, None]
+    jerk = V3 * (f**3)[:, None] + 3.0 * V2 * (f * fp)[:, None] + V1 * fpp[:, None]
+    return phase, [V1, V2, V3], [f, fp, fpp], [vel, acc, jerk]
 
 
 def fastest_duration(values: dict[str, Any]) -> float:

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from phasemp.errors import InvalidParameterError
-from phasemp.generation import condition_goals, new_motion, refine_path, refine_timing
-from phasemp.generation.timing_nlp_data import timing_prior
+from phasemp.generation import condition_goals, new_motion, refine_path, refine_timing, timing
+from phasemp.generation.timing_nlp_data import _in_unit_time, between_grid_ratios, timing_prior
 from phasemp.learning import BetaPhase
 
 RATE = 1000.0
@@ -39,6 +39,26 @@ def test_the_learned_shape_duration_is_the_shortest_the_limits_allow(path):
     expected = max(ratios[0], np.sqrt(ratios[1]), np.cbrt(ratios[2]))
     assert fastest.profile.duration == pytest.approx(expected, rel=1e-3)
     assert (fastest.profile.a, fastest.profile.b) == (a, b)
+
+
+def test_the_peaks_between_the_grids_points_are_found_ahead_of_the_check(path):
+    """The ratios against 65539 points, and the fastest motion timed by one solve that keeps
+    every limit and touches one to 1e-4 (not merely within them by a second solve's margin)."""
+    shape = tuple(path.promp.shape_)
+    ratios = between_grid_ratios(path, shape, 100)
+    dense = np.linspace(0.0, 1.0, 99 * 662 + 1)  # the grid of 100 points, every 662nd
+    peaks = np.abs(np.stack(_in_unit_time(path, shape, dense)[3])).max(axis=1)
+    on_grid = np.abs(np.stack(_in_unit_time(path, shape, dense[::662])[3])).max(axis=1)
+    assert np.all(ratios >= 1.0) and ratios.max() > 1.001  # the grid misses something
+    np.testing.assert_allclose(ratios, np.maximum(peaks / on_grid, 1.0), rtol=1e-6)
+    solves = []
+    with pytest.MonkeyPatch.context() as patch:
+        solve = timing._solve
+        patch.setattr(timing, "_solve", lambda *a: solves.append(1) or solve(*a))
+        fastest = refine_timing(path, timing_weight=0.0)
+    assert len(solves) == 1
+    worst = _ratios(fastest).max()
+    assert 1.0 - 1e-4 <= worst <= 1.0
 
 
 def test_tight_jerk_limits_bind_and_hold(path):

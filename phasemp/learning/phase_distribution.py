@@ -159,8 +159,11 @@ class PhaseQuadrature:
         # of 30 classes took 0.77 of the time (one row: the same; medians of 3000 alternated
         # runs). The expansion rounds to about 1e-16 (1 + m^2) c in absolute terms: 7e-13 nats
         # measured at the deviation floor of 0.02 that p(phase | t) keeps by default.
-        coef = np.stack([-c * m * m, 2.0 * c * m, -c], axis=-1).reshape(-1, 3)
-        lp = (coef @ self.powers).reshape(*m.shape, len(self.phase_grid))
+        coef = np.empty((*m.shape, 3))  # filled in place (np.stack: 2 us more of 24, one row)
+        neg = np.negative(c, out=coef[..., 2])
+        np.multiply(neg * m, m, out=coef[..., 0])
+        np.multiply(2.0 * c, m, out=coef[..., 1])
+        lp = (coef.reshape(-1, 3) @ self.powers).reshape(*m.shape, len(self.phase_grid))
         lp += self._log_cell
         top = np.maximum.reduce(lp, axis=-1, keepdims=True)
         terms = np.subtract(lp, top)

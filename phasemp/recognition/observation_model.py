@@ -26,7 +26,7 @@ of its own (a matrix product with the features) to rounding.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -190,12 +190,48 @@ class ObservationModel:
         Returns:
             The shape of ``position``; 0 for a sample with nothing observed.
         """
-        floor = self.log_outlier(y, any_missing).reshape(len(y), *(1,) * (position.ndim - 1))
+
+        def density(table: GaussianTable, rows: slice | np.ndarray) -> np.ndarray:
+            return table.log_density(y[rows], position[rows], classes)
+
+        return self._robust(y, position.shape, any_missing, density)
+
+    def log_density_cells(
+        self, y: np.ndarray, cell: np.ndarray, frac: np.ndarray, any_missing: bool = True
+    ) -> np.ndarray:
+        """Floored log-density of each sample inside grid cells (see :meth:`log_density`).
+
+        Args:
+            y: Samples, shape (n, n_dims); NaN marks a missing value.
+            cell: Cell of each position, shape (n, ...): ``k (n_grid - 1) + j`` for the cell from
+                grid point j to j + 1 of class k (:meth:`GaussianTable.log_density_cells`).
+            frac: Where in its cell each position lies, same shape, in [0, 1].
+            any_missing: False promises that y has no NaN (skips the search for patterns).
+
+        Returns:
+            The shape of ``cell``; 0 for a sample with nothing observed.
+        """
+
+        def density(table: GaussianTable, rows: slice | np.ndarray) -> np.ndarray:
+            return table.log_density_cells(y[rows], cell[rows], frac[rows])
+
+        return self._robust(y, cell.shape, any_missing, density)
+
+    def _robust(
+        self,
+        y: np.ndarray,
+        shape: tuple[int, ...],
+        any_missing: bool,
+        density: Callable[[GaussianTable, slice | np.ndarray], np.ndarray],
+    ) -> np.ndarray:
+        """``density(table, rows)`` of the rows of each pattern of observed dimensions, floored."""
+        floor = self.log_outlier(y, any_missing).reshape(len(y), *(1,) * (len(shape) - 1))
         if not any_missing:
-            return np.maximum(self.table(self._all).log_density(y, position, classes), floor)
-        out = np.zeros(position.shape)
+            out = density(self.table(self._all), slice(None))
+            return np.maximum(out, floor, out=out)
+        out = np.zeros(shape)
         for obs, rows in _patterns(y):
-            out[rows] = self.table(obs).log_density(y[rows], position[rows], classes)
+            out[rows] = density(self.table(obs), rows)
         return _floored(out, floor, y)
 
     def log_density_grid(self, y: np.ndarray, any_missing: bool = True) -> np.ndarray:

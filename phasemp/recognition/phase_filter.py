@@ -124,8 +124,11 @@ class PhaseFilter:
         self.s_grid = np.linspace(0.0, 1.0, int(n_states))
         shapes = np.array([m.shape_ for m in models], dtype=float)  # (K, 2)
         self.class_phases = special.betainc(shapes[:, :1], shapes[:, 1:], self.s_grid)
-        self._phase_starts = self.class_phases[:, :-1].reshape(-1)  # per cell of s
-        self._phase_steps = np.diff(self.class_phases, axis=1).reshape(-1)
+        # Per cell k (n_states - 1) + j of s: the phase at its lower point and the step to the
+        # upper one, (2, K (n_states - 1)), gathered with the densities' cell and fraction.
+        self._phase_cells = np.stack(
+            [self.class_phases[:, :-1].reshape(-1), np.diff(self.class_phases, axis=1).reshape(-1)]
+        )
         self.emission = ObservationModel(
             models, self.class_phases, outlier_probability, outlier_box
         )
@@ -217,10 +220,8 @@ class PhaseFilter:
         """Samples up to the next pruning: activation, densities, sums, moments, pruning."""
         state = self._activate(state, float(t[0]), float(t[-1]))
         starts = state.starts
-        n_s = len(self.s_grid) - 1
-        s = np.minimum(np.maximum((t[:, None] - state.onset) * state.rate, 0.0), 1.0)
-        s[:, starts + 1] = 1.0  # the "done" lumps
-        dens = self.emission.log_density(y, s * n_s, any_missing, state.klass[None, :])
+        cell, frac = self._cells(state, t)
+        dens = self.emission.log_density_cells(y, cell, frac, any_missing)
         lw = np.cumsum(dens, axis=0) if len(t) > 1 else dens
         lw += state.log_w
         top = np.maximum.reduceat(lw, starts, axis=1)  # (n, K)
@@ -231,7 +232,7 @@ class PhaseFilter:
         inc[0] -= state.log_total
         inc[1:] -= log_total[:-1]
         w /= total[:, state.klass]
-        phase = self._phase(s, state.klass)
+        phase = self._phase(cell, frac)
         wp = w * phase
         moments = np.stack(
             [np.add.reduceat(wp, starts, axis=1), np.add.reduceat(wp * phase, starts, axis=1)],
@@ -341,14 +342,36 @@ class PhaseFilter:
             & (node_best >= class_best[state.klass] - self.out_of_race)
         )
 
-    def _phase(self, s: np.ndarray, klass: np.ndarray) -> np.ndarray:
-        """``I_{a,b}(s)`` of each entry's class by interpolation on the grid, s (n, n_entries)."""
+    def _cells(self, state: FilterState, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Cell of s (see ``_phase_cells``) and fraction in it of every entry at every time.
+
+        Args:
+            state: The entries.
+            t: Times, shape (n,), in [s] since t0.
+
+        Returns:
+            The cells, integer shape (n, n_entries), and the fractions, shape (n, n_entries), in
+            [0, 1]: the densities and the phase of an entry share them.
+        """
         n_s = len(self.s_grid) - 1
-        u = s * n_s
-        lo = np.minimum(u.astype(np.intp), n_s - 1)
-        row = lo + klass * n_s
-        low = np.take(self._phase_starts, row)  # row k * (n_states - 1) + j: cell j of class k
-        return np.asarray(low + (u - lo) * np.take(self._phase_steps, row))
+        u = np.subtract.outer(t, state.onset)
+        u *= state.rate
+        np.maximum(u, 0.0, out=u)
+        np.minimum(u, 1.0, out=u)
+        u[:, state.starts + 1] = 1.0  # the "done" lumps
+        u *= n_s  # s in units of the grid's step
+        lo = u.astype(np.intp)
+        np.minimum(lo, n_s - 1, out=lo)
+        u -= lo
+        lo += state.klass * n_s  # the class's first cell
+        return lo, u
+
+    def _phase(self, cell: np.ndarray, frac: np.ndarray) -> np.ndarray:
+        """``I_{a,b}(s)`` of each entry's class, interpolated in its cell of s, (n, n_entries)."""
+        low, step = np.take(self._phase_cells, cell, axis=1)
+        step *= frac
+        step += low
+        return np.asarray(step)
 
     def _on_grid(
         self, phase: np.ndarray, w: np.ndarray, klass: np.ndarray, grid: np.ndarray

@@ -281,12 +281,14 @@ class PhaseFilter:
         new_r = np.tile(self.rates, (1, len(o))).reshape(-1)[keep]
         new_n = np.tile(np.arange(m), k * len(o))[keep]
         at = np.searchsorted(state.klass, new_k, side="right")  # after each class's entries
-        return FilterState(
-            np.insert(state.klass, at, new_k),
-            np.insert(state.onset, at, new_o),
-            np.insert(state.rate, at, new_r),
-            np.insert(state.node, at, new_n),
-            np.insert(log_done, at, new_w),
+        n_old = len(state.klass)
+        order = np.insert(np.arange(n_old), at, np.arange(n_old, n_old + len(new_k)))
+        return FilterState(  # one insertion of indices, not one per array
+            np.concatenate([state.klass, new_k])[order],
+            np.concatenate([state.onset, new_o])[order],
+            np.concatenate([state.rate, new_r])[order],
+            np.concatenate([state.node, new_n])[order],
+            np.concatenate([log_done, new_w])[order],
             state.log_total,
             last + 1,
             state.n_seen,

@@ -138,10 +138,11 @@ class GaussianTable:
 
         Shape (2 n_params, (n_grid - 1) n_classes), class after class (column ``k (n_grid -
         1) + j``: cell j of class k), so that every parameter of every position is one gather
-        of one array: the densities of 8 samples at 600 fractional positions of 30 classes took
-        0.68 of the time of a gather per parameter (same bits; medians of 3000 alternated runs).
-        One gather of rows of a row-major (cells, 2 n_params) table instead took twice as long
-        as this one (8 samples, 800 positions, 30 classes; medians of 300 runs).
+        of one array (two gathers, of the points and of the steps, had taken 0.68 of the time
+        of one per parameter: 8 samples at 600 fractional positions of 30 classes, the same
+        bits, medians of 3000 alternated runs). One gather of rows of a row-major (cells, 2
+        n_params) table took twice as long as this one (8 samples, 800 positions, 30 classes;
+        medians of 300 runs).
         """
         p, g, k = len(self.table), self.n_grid, self.n_classes
         grid = self.table.reshape(p, g, k)

@@ -10,7 +10,6 @@ from phasemp.kinematics.collision import (
     joint_frames,
     joint_placements,
     link_spheres,
-    placed,
 )
 from phasemp.kinematics.inverse_kinematics import InverseKinematicsResult, inverse_kinematics
 from phasemp.kinematics.limits import DERIVATIVE_NAMES, RobotLimits
@@ -46,6 +45,5 @@ __all__ = [
     "joint_frames",
     "joint_placements",
     "link_spheres",
-    "placed",
     "points_function",
 ]

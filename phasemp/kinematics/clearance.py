@@ -147,6 +147,7 @@ class CollisionChecker:
         self._ball_centres, self._radii = balls[:, :3], balls[:, 3]
         self._placement = [o.placement for o in objects]
         self._levers, self._slides = _levers(model, self._joints, self._ball_centres, self._radii)
+        self._moves = self._levers > 0.0  # (n_v, n_geoms): whether a joint moves a geometry
         turning = [  # (revolute joint, a geometry it moves, the joint's velocity index)
             (j, g, model.idx_vs[j])
             for j in range(1, model.njoints)
@@ -231,7 +232,7 @@ class CollisionChecker:
             The bound at every sample, in [m/s] (0 past the last sample).
         """
         a, b = self.pairs[pair]
-        moves = self._levers > 0.0
+        moves = self._moves
         only_a, only_b = moves[:, a] & ~moves[:, b], moves[:, b] & ~moves[:, a]
         weights = levers[:, :, a] * only_a + levers[:, :, b] * only_b
         return np.einsum("msv,mv->ms", rates, weights).ravel()

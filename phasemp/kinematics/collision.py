@@ -233,23 +233,6 @@ def joint_placements(robot: RobotModel, q: np.ndarray) -> tuple[np.ndarray, np.n
     return rotations, positions
 
 
-def placed(
-    rotations: np.ndarray, positions: np.ndarray, placement: pin.SE3
-) -> tuple[np.ndarray, np.ndarray]:
-    """World placements of something fixed on a joint, from the joint's batched placements.
-
-    Args:
-        rotations: The joint's rotations, shape (3, 3, n) (:func:`joint_placements`).
-        positions: The joint's positions, shape (3, n), in [m].
-        placement: Its placement in the joint's frame.
-
-    Returns:
-        Rotations (3, 3, n) and positions (3, n) [m] in the world.
-    """
-    p = _times(rotations, placement.translation) + positions
-    return _times(rotations, placement.rotation), p
-
-
 def _times(R: np.ndarray, M: np.ndarray) -> np.ndarray:
     """``R_k @ M`` for rotations R (3, 3, n) and a constant M (3, 3) or (3,): (3, 3, n), (3, n)."""
     columns = [R[:, 0] * m[0] + R[:, 1] * m[1] + R[:, 2] * m[2] for m in np.atleast_2d(M.T)]

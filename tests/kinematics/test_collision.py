@@ -9,9 +9,7 @@ from phasemp.kinematics.clearance import CollisionChecker
 from phasemp.kinematics.collision import (
     convex_hull,
     joint_frames,
-    joint_placements,
     link_spheres,
-    placed,
 )
 from phasemp.kinematics.obstacles import Sphere
 from phasemp.kinematics.robot import RobotModel
@@ -31,19 +29,6 @@ def test_joint_frames_match_pinocchio(robot, configurations):
         pin.forwardKinematics(robot.model, data, q[k])
         for j in range(robot.model.njoints):
             np.testing.assert_allclose(frames[k, j], data.oMi[j].homogeneous, atol=1e-12)
-
-
-def test_placed_geometries_match_pinocchio(robot, configurations):
-    q = configurations(robot, 4, seed=7)
-    rotations, positions = joint_placements(robot, q)
-    geometry = robot.collision_model
-    data, gdata = robot.model.createData(), pin.GeometryData(geometry)
-    for g, obj in enumerate(geometry.geometryObjects):
-        R, p = placed(rotations[obj.parentJoint], positions[obj.parentJoint], obj.placement)
-        for k in range(4):
-            pin.updateGeometryPlacements(robot.model, data, geometry, gdata, q[k])
-            np.testing.assert_allclose(R[:, :, k], gdata.oMg[g].rotation, atol=1e-12)
-            np.testing.assert_allclose(p[:, k], gdata.oMg[g].translation, atol=1e-12)
 
 
 def test_link_spheres_hold_every_point_of_the_hulls_the_exact_check_measures(robot):

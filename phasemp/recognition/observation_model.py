@@ -196,27 +196,6 @@ class ObservationModel:
 
         return self._robust(y, position.shape, any_missing, density)
 
-    def log_density_cells(
-        self, y: np.ndarray, cell: np.ndarray, frac: np.ndarray, any_missing: bool = True
-    ) -> np.ndarray:
-        """Floored log-density of each sample inside grid cells (see :meth:`log_density`).
-
-        Args:
-            y: Samples, shape (n, n_dims); NaN marks a missing value.
-            cell: Cell of each position, shape (n, ...): ``k (n_grid - 1) + j`` for the cell from
-                grid point j to j + 1 of class k (:meth:`GaussianTable.log_density_cells`).
-            frac: Where in its cell each position lies, same shape, in [0, 1].
-            any_missing: False promises that y has no NaN (skips the search for patterns).
-
-        Returns:
-            The shape of ``cell``; 0 for a sample with nothing observed.
-        """
-
-        def density(table: GaussianTable, rows: slice | np.ndarray) -> np.ndarray:
-            return table.log_density_cells(y[rows], cell[rows], frac[rows])
-
-        return self._robust(y, cell.shape, any_missing, density)
-
     def _robust(
         self,
         y: np.ndarray,

@@ -50,7 +50,8 @@ import numpy as np
 from scipy import special
 
 from phasemp.learning.promp import ProMP
-from phasemp.recognition.filter_state import FilterState, segment_logsumexp, segment_starts
+from phasemp.recognition.cell_kernels import activated, filter_samples, pruned
+from phasemp.recognition.filter_state import FilterState
 from phasemp.recognition.observation_model import ObservationModel
 from phasemp.recognition.phase_grid import neighbours
 from phasemp.recognition.timing_prior import TimingPrior
@@ -125,10 +126,9 @@ class PhaseFilter:
         shapes = np.array([m.shape_ for m in models], dtype=float)  # (K, 2)
         self.class_phases = special.betainc(shapes[:, :1], shapes[:, 1:], self.s_grid)
         # Per cell k (n_states - 1) + j of s: the phase at its lower point and the step to the
-        # upper one, (2, K (n_states - 1)), gathered with the densities' cell and fraction.
-        self._phase_cells = np.stack(
-            [self.class_phases[:, :-1].reshape(-1), np.diff(self.class_phases, axis=1).reshape(-1)]
-        )
+        # upper one, (K (n_states - 1), 2), read with the densities' cell and fraction.
+        steps = np.stack([self.class_phases[:, :-1], np.diff(self.class_phases, axis=1)], axis=2)
+        self._phase_rows = np.ascontiguousarray(steps.reshape(-1, 2))
         self.emission = ObservationModel(
             models, self.class_phases, outlier_probability, outlier_box
         )
@@ -169,9 +169,9 @@ class PhaseFilter:
         log_w = np.zeros(2 * k)
         log_w[0::2] = self.timing.log_tail[:, 0]  # all onsets to come
         log_w[1::2] = -np.inf
-        zero, no_node = np.zeros(2 * k), np.full(2 * k, -1)
+        zero, no_node, bounds = np.zeros(2 * k), np.full(2 * k, -1), np.arange(0, 2 * k + 1, 2)
         return FilterState(
-            klass, zero, zero, no_node, log_w, np.zeros(k), self.timing.lattice_lo, 0
+            klass, bounds, zero, zero, no_node, log_w, np.zeros(k), self.timing.lattice_lo, 0
         )
 
     def run(
@@ -203,9 +203,12 @@ class PhaseFilter:
             state, *out = self._chunk(state, t[start:stop], y[start:stop], any_missing, grid)
             parts.append(out)
             start = stop
-        inc, mom, post = (
-            np.concatenate(p) if p[0] is not None else None for p in zip(*parts, strict=True)
-        )
+        if len(parts) == 1:  # a stream's update
+            inc, mom, post = parts[0]
+        else:
+            inc, mom, post = (
+                np.concatenate(p) if p[0] is not None else None for p in zip(*parts, strict=True)
+            )
         assert inc is not None and mom is not None
         return FilterOutput(state, inc, mom, post)
 
@@ -217,29 +220,36 @@ class PhaseFilter:
         any_missing: bool,
         grid: np.ndarray | None,
     ) -> tuple[FilterState, np.ndarray, np.ndarray, np.ndarray | None]:
-        """Samples up to the next pruning: activation, densities, sums, moments, pruning."""
+        """Samples up to the next pruning: activation, Bayes' rule per sample, pruning."""
         state = self._activate(state, float(t[0]), float(t[-1]))
-        starts = state.starts
-        cell, frac = self._cells(state, t)
-        dens = self.emission.log_density_cells(y, cell, frac, any_missing)
-        lw = np.cumsum(dens, axis=0) if len(t) > 1 else dens
-        lw += state.log_w
-        top = np.maximum.reduceat(lw, starts, axis=1)  # (n, K)
-        w = np.exp(lw - top[:, state.klass])
-        total = np.add.reduceat(w, starts, axis=1)
-        log_total = np.log(total) + top
-        inc = log_total.copy()
-        inc[0] -= state.log_total
-        inc[1:] -= log_total[:-1]
-        w /= total[:, state.klass]
-        phase = self._phase(cell, frac)
-        wp = w * phase
-        moments = np.stack(
-            [np.add.reduceat(wp, starts, axis=1), np.add.reduceat(wp * phase, starts, axis=1)],
-            axis=2,
-        )
+        n, k, n_entries = len(t), self.n_classes, len(state.klass)
+        log_w, log_total = state.log_w.copy(), state.log_total.copy()
+        inc, moments = np.empty((n, k)), np.empty((n, k, 2))
+        shape = (n, n_entries) if grid is not None else (0, n_entries)
+        w, phase = np.empty(shape), np.empty(shape)
+        for rows, obs in _runs(y, any_missing):
+            seen = bool(obs.any())  # nothing observed: any table, whose densities are skipped
+            table = self.emission.table(obs if seen else ~obs)
+            part = rows if grid is not None else slice(0, 0)
+            filter_samples(
+                t[rows],
+                np.ascontiguousarray(y[rows][:, table.dims]),
+                seen,
+                self.emission.log_outlier(y[rows], any_missing),
+                table.cell_rows,
+                self._phase_rows,
+                state.bounds,
+                state.onset,
+                state.rate,
+                log_w,
+                log_total,
+                inc[rows],
+                moments[rows],
+                w[part],
+                phase[part],
+            )
         post = None if grid is None else self._on_grid(phase, w, state.klass, grid)
-        new = replace(state, log_w=lw[-1], log_total=log_total[-1], n_seen=state.n_seen + len(t))
+        new = replace(state, log_w=log_w, log_total=log_total, n_seen=state.n_seen + n)
         if new.n_seen % self.prune_every == 0 or new.n_seen == 1:
             new = self._pruned(new, float(t[-1]))
         return new, inc, moments, post
@@ -253,127 +263,59 @@ class PhaseFilter:
         )
         if last < nxt:
             return state
-        k, m = self.n_classes, self.rates.shape[1]
-        idx = np.arange(nxt, last + 1) - self.timing.lattice_lo
-        o = (idx + self.timing.lattice_lo) * self.onset_step  # (A,)
-        starts = state.starts
-        log_wait = (
-            state.log_w[starts] - self.timing.log_tail[:, nxt - self.timing.lattice_lo]
-        )  # (K,)
-        log_w = self.timing.log_mass[:, idx, None] + self.log_rate_prior[:, None, :]
-        log_w = log_w + log_wait[:, None, None]  # (K, A, M)
+        lo = self.timing.lattice_lo
+        idx = np.arange(nxt, last + 1) - lo
+        tail = self.timing.log_tail[:, [nxt - lo, last + 1 - lo]]
         # A class out of the race takes its new onsets at its most likely rate only (its
         # beam renormalises the mass at the next pruning).
         out = state.log_total < state.log_total.max() - self.out_of_race
-        if np.any(out):
-            central = np.arange(m) != m // 2
-            log_w = np.where(out[:, None, None] & central[None, None, :], -np.inf, log_w)
-        over = (t_first - o)[None, :, None] * self.rates[:, None, :] >= 1.0
-        log_done = state.log_w.copy()
-        tail = self.timing.log_tail[:, last + 1 - self.timing.lattice_lo]
-        log_done[starts] = tail + log_wait
-        done = np.where(over, log_w, -np.inf).reshape(k, -1)
-        log_done[starts + 1] = np.logaddexp(log_done[starts + 1], _logsumexp_rows(done))
-        keep = ~over.reshape(-1) & np.isfinite(log_w.reshape(-1))
-        new_w = log_w.reshape(-1)[keep]
-        new_k = np.repeat(np.arange(k), len(o) * m)[keep]
-        new_o = np.tile(np.repeat(o, m), k)[keep]
-        new_r = np.tile(self.rates, (1, len(o))).reshape(-1)[keep]
-        new_n = np.tile(np.arange(m), k * len(o))[keep]
-        at = np.searchsorted(state.klass, new_k, side="right")  # after each class's entries
-        n_old = len(state.klass)
-        order = np.insert(np.arange(n_old), at, np.arange(n_old, n_old + len(new_k)))
-        return FilterState(  # one insertion of indices, not one per array
-            np.concatenate([state.klass, new_k])[order],
-            np.concatenate([state.onset, new_o])[order],
-            np.concatenate([state.rate, new_r])[order],
-            np.concatenate([state.node, new_n])[order],
-            np.concatenate([log_done, new_w])[order],
-            state.log_total,
-            last + 1,
-            state.n_seen,
+        klass, onset, rate, node, log_w, bounds = activated(
+            state.bounds,
+            state.onset,
+            state.rate,
+            state.node,
+            state.log_w,
+            out,
+            t_first,
+            (idx + lo) * self.onset_step,
+            np.ascontiguousarray(self.timing.log_mass[:, idx]),
+            np.ascontiguousarray(tail),
+            self.rates,
+            self.log_rate_prior,
+        )
+        return FilterState(
+            klass, bounds, onset, rate, node, log_w, state.log_total, last + 1, state.n_seen
         )
 
     def _pruned(self, state: FilterState, t: float) -> FilterState:
-        """Finished hypotheses merged into done, unlikely ones dropped (the lumps stay)."""
-        starts = state.starts
-        lump = np.zeros(len(state.klass), dtype=bool)
-        lump[starts], lump[starts + 1] = True, True
-        over = ~lump & ((t - state.onset) * state.rate >= 1.0)
-        log_w = state.log_w.copy()
-        k = self.n_classes
-        finished = np.full(k, -np.inf)
-        if np.any(over):
-            finished = segment_logsumexp(np.where(over, log_w, -np.inf), starts)
-            log_w[starts + 1] = np.logaddexp(log_w[starts + 1], finished)
-        keep = lump | (~over & self._kept(state, np.where(over, -np.inf, log_w)))
-        out = state.log_total < state.log_total.max() - self.out_of_race
-        if np.any(out):  # those keep their `beam` best
-            order = np.lexsort((-log_w, state.klass))
-            rank = np.empty(len(order), dtype=np.intp)
-            rank[order] = np.arange(len(order)) - starts[state.klass[order]]
-            keep &= lump | ~out[state.klass] | (rank < self.beam + 2)
-        # The kept hypotheses carry the class's whole mass (a beam renormalises), so that the
-        # log-likelihood of every class is what it was and each increment stays a weighted
-        # mean of the sample's densities, whatever was dropped.
-        log_w = log_w[keep]
-        log_w += (state.log_total - segment_logsumexp(log_w, segment_starts(state.klass[keep])))[
-            state.klass[keep]
-        ]
-        return state.subset(keep, log_w)
-
-    def _kept(self, state: FilterState, log_w: np.ndarray) -> np.ndarray:
-        """Whether each entry is kept by the pruning, shape (n_entries,).
+        """Finished hypotheses merged into done, unlikely ones dropped (the lumps stay).
 
         Kept: within ``prune`` of the most likely hypothesis of its class and rate node, that
-        one within ``out_of_race`` of its class's most likely state.
-
-        Pruning per rate node: under a timing the profile family only approximates (a skewed
+        one within ``out_of_race`` of its class's most likely state (:func:`pruned_weights`).
+        Per rate node, because under a timing the profile family only approximates (a skewed
         speed profile), the rate that explains the first half of a movement best need not be
         the one that explains it all, and the likelihood ratio of two rates swings by hundreds
         of nats within a movement; a threshold across the class's rates drops the right one.
+        The kept hypotheses carry the class's whole mass (a beam renormalises), so that the
+        log-likelihood of every class is what it was and each increment stays a weighted mean
+        of the sample's densities, whatever was dropped.
         """
-        m = self.rates.shape[1]
-        group = state.klass * (m + 1) + state.node + 1  # the lumps: group 0 of their class
-        best = np.full(self.n_classes * (m + 1), -np.inf)
-        np.maximum.at(best, group, log_w)
-        class_best = best.reshape(self.n_classes, m + 1).max(axis=1)
-        node_best = best[group]
-        return np.asarray(
-            (log_w >= node_best - self.prune)
-            & (node_best >= class_best[state.klass] - self.out_of_race)
+        klass, onset, rate, node, log_w, bounds = pruned(
+            t,
+            state.bounds,
+            state.onset,
+            state.rate,
+            state.node,
+            state.log_w,
+            state.log_total,
+            self.rates.shape[1],
+            self.prune,
+            self.out_of_race,
+            self.beam,
         )
-
-    def _cells(self, state: FilterState, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Cell of s (see ``_phase_cells``) and fraction in it of every entry at every time.
-
-        Args:
-            state: The entries.
-            t: Times, shape (n,), in [s] since t0.
-
-        Returns:
-            The cells, integer shape (n, n_entries), and the fractions, shape (n, n_entries), in
-            [0, 1]: the densities and the phase of an entry share them.
-        """
-        n_s = len(self.s_grid) - 1
-        u = np.subtract.outer(t, state.onset)
-        u *= state.rate
-        np.maximum(u, 0.0, out=u)
-        np.minimum(u, 1.0, out=u)
-        u[:, state.starts + 1] = 1.0  # the "done" lumps
-        u *= n_s  # s in units of the grid's step
-        lo = u.astype(np.intp)
-        np.minimum(lo, n_s - 1, out=lo)
-        u -= lo
-        lo += state.klass * n_s  # the class's first cell
-        return lo, u
-
-    def _phase(self, cell: np.ndarray, frac: np.ndarray) -> np.ndarray:
-        """``I_{a,b}(s)`` of each entry's class, interpolated in its cell of s, (n, n_entries)."""
-        low, step = np.take(self._phase_cells, cell, axis=1)
-        step *= frac
-        step += low
-        return np.asarray(step)
+        return FilterState(
+            klass, bounds, onset, rate, node, log_w, state.log_total, state.next_onset, state.n_seen
+        )
 
     def _on_grid(
         self, phase: np.ndarray, w: np.ndarray, klass: np.ndarray, grid: np.ndarray
@@ -388,11 +330,12 @@ class PhaseFilter:
         return out.reshape(n, self.n_classes, j)
 
 
-def _logsumexp_rows(x: np.ndarray) -> np.ndarray:
-    """Log-sum-exp of each row of (K, m) (-inf for an empty or all -inf row)."""
-    if x.shape[1] == 0:
-        return np.full(x.shape[0], -np.inf)
-    top = x.max(axis=1)
-    safe = np.where(np.isfinite(top), top, 0.0)
-    with np.errstate(divide="ignore"):
-        return np.asarray(np.log(np.exp(x - safe[:, None]).sum(axis=1)) + safe)
+def _runs(y: np.ndarray, any_missing: bool) -> list[tuple[slice, np.ndarray]]:
+    """Runs of consecutive samples with one pattern of observed dimensions, with the pattern."""
+    if not any_missing or len(y) == 1:
+        obs = ~np.isnan(y[0]) if any_missing else np.ones(y.shape[1], dtype=bool)
+        return [(slice(0, len(y)), obs)]
+    obs = ~np.isnan(y)
+    change = np.flatnonzero(np.any(obs[1:] != obs[:-1], axis=1)) + 1
+    edges = [0, *change.tolist(), len(y)]
+    return [(slice(a, b), obs[a]) for a, b in zip(edges[:-1], edges[1:], strict=True)]

@@ -8,7 +8,9 @@ layouts serve them:
   the normaliser of every (grid point, class), stacked into one array, so that evaluating any
   batch of (sample, class, position) triples is one gather and a handful of elementwise
   operations. Between grid points every one of them is interpolated linearly, so the
-  log-density is second-order accurate in the grid step.
+  log-density is second-order accurate in the grid step; the table lays those out one row per
+  cell for the compiled loop that evaluates them
+  (:func:`~phasemp.recognition.cell_kernels.cell_log_density`).
 - :func:`log_normal_pairs`: moments given per sample (the covariance as its lower-triangle
   pairs), factorised by explicit formulas up to ``_EXPLICIT_DIMS`` dimensions.
 
@@ -24,6 +26,8 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
+
+from phasemp.recognition.cell_kernels import cells_log_density
 
 __all__ = ["GaussianTable", "log_normal_pairs", "pair_index"]
 
@@ -124,30 +128,24 @@ class GaussianTable:
         Returns:
             The shape of ``cell``.
         """
-        p = len(self.table)
-        gathered = np.take(self._cells, cell, axis=1)  # (2 n_params, *cell.shape)
-        params = gathered[p:]
-        params *= frac  # the steps, then the lower points: base + frac step, as on the grid
-        params += gathered[:p]
-        shape = (len(y), *(1,) * (cell.ndim - 1))
-        return _whitened([y[:, d].reshape(shape) for d in self.dims], list(params))
+        obs = np.ascontiguousarray(y[:, self.dims], dtype=float)
+        n = len(y)
+        flat_cell = np.ascontiguousarray(cell.reshape(n, -1), dtype=np.intp)
+        flat_frac = np.ascontiguousarray(frac.reshape(n, -1), dtype=float)
+        return cells_log_density(self.cell_rows, flat_cell, flat_frac, obs).reshape(cell.shape)
 
     @functools.cached_property
-    def _cells(self) -> np.ndarray:
+    def cell_rows(self) -> np.ndarray:
         """Each cell's parameters at its lower point, then their steps to the upper one.
 
-        Shape (2 n_params, (n_grid - 1) n_classes), class after class (column ``k (n_grid -
-        1) + j``: cell j of class k), so that every parameter of every position is one gather
-        of one array (two gathers, of the points and of the steps, had taken 0.68 of the time
-        of one per parameter: 8 samples at 600 fractional positions of 30 classes, the same
-        bits, medians of 3000 alternated runs). One gather of rows of a row-major (cells, 2
-        n_params) table took twice as long as this one (8 samples, 800 positions, 30 classes;
-        medians of 300 runs).
+        Shape ((n_grid - 1) n_classes, 2 n_params), class after class (row ``k (n_grid - 1) +
+        j``: cell j of class k), so that one position reads one contiguous row (see
+        :func:`~phasemp.recognition.cell_kernels.cell_log_density`).
         """
         p, g, k = len(self.table), self.n_grid, self.n_classes
         grid = self.table.reshape(p, g, k)
         both = np.concatenate([grid[:, :-1], grid[:, 1:] - grid[:, :-1]])  # (2p, g - 1, k)
-        return np.ascontiguousarray(np.swapaxes(both, 1, 2)).reshape(2 * p, -1)
+        return np.ascontiguousarray(np.transpose(both, (2, 1, 0))).reshape(-1, 2 * p)
 
     def log_density_grid(self, y: np.ndarray) -> np.ndarray:
         """Log-densities of samples at every grid point of every class, (n, n_classes, n_grid).

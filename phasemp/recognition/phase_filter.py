@@ -43,8 +43,9 @@ The prior is :class:`~phasemp.recognition.timing_prior.TimingPrior`'s.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 from scipy import special
@@ -249,7 +250,10 @@ class PhaseFilter:
                 phase[part],
             )
         post = None if grid is None else self._on_grid(phase, w, state.klass, grid)
-        new = replace(state, log_w=log_w, log_total=log_total, n_seen=state.n_seen + n)
+        new = FilterState(  # not dataclasses.replace: 7 us of a 90 us stream update
+            *(state.klass, state.bounds, state.onset, state.rate, state.node),
+            *(log_w, log_total, state.next_onset, state.n_seen + n),
+        )
         if new.n_seen % self.prune_every == 0 or new.n_seen == 1:
             new = self._pruned(new, float(t[-1]))
         return new, inc, moments, post
@@ -258,7 +262,7 @@ class PhaseFilter:
         """Hypotheses of the onsets up to ``t_last`` added (those over by ``t_first`` to done)."""
         nxt = state.next_onset
         last = min(
-            int(np.floor(t_last / self.onset_step)),
+            math.floor(t_last / self.onset_step),
             self.timing.lattice_lo + self.timing.n_lattice - 1,
         )
         if last < nxt:

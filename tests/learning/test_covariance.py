@@ -122,3 +122,58 @@ def test_the_trajectory_target_does_not_depend_on_rounding_where_dimensions_spre
         S_rounded, len(W), basis.features(PHASE_GRID), PHASE_GRID, 0.15, 2, 1e-12
     )
     np.testing.assert_allclose(T_rounded, T, rtol=0, atol=1e-9 * np.abs(T).max())
+
+
+@pytest.fixture(scope="module")
+def stroke_covariances():
+    """Weight covariance S, target T and noise of 12 strokes classes (4 demonstrations each)."""
+    import warnings
+
+    from phasemp.datasets import strokes
+    from phasemp.learning import ProMP
+
+    data = strokes(seed=0)
+    out = []
+    for label in data.labels[:12]:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            model = ProMP(shrinkage=0.0).fit(data.by_label(label))
+        X = model.weights_ - model.weights_.mean(axis=0)
+        S = X.T @ X / (len(X) - 1)
+        basis = model.basis
+        T = trajectory_target(
+            S, len(X), basis.features(PHASE_GRID), PHASE_GRID, basis.width, 2, 1e-12
+        )
+        out.append((basis, S, T, model.cov_y_))
+    return out
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="open defect (issue 13): the target does not keep each phase's covariance where "
+    "recognition reads it first. Over the first tenth of strokes(0), its density (noise "
+    "included) is up to 9 times as wide as S's in some direction and down to 0.14 times "
+    "(27 of 30 classes outside [0.5, 2]; with onsets kept inside recordings that rest first, "
+    "27 times at phase 0 on s21): the kernel-correlated field it projects onto the features "
+    "cannot follow a spread that grows from the rest within a feature's width, nor a "
+    "principal direction that turns along the path. A target that keeps it (S tapered by the "
+    "kernel, projected with weights 1/spread: at most 3 times) was tried: the held-out "
+    "criterion prefers today's target by a median 339 nats a class, so the fix is open",
+)
+def test_the_trajectory_target_keeps_each_phase_s_density_at_the_start(stroke_covariances):
+    # What recognition reads of cov_w is, sample by sample, Psi_j cov_w Psi_j^T + cov_y: the
+    # target is to keep it (docs/design.md, "Fit"); with 4 demonstrations in 2-D the coupling
+    # of the dimensions is kept whole.
+    phases = PHASE_GRID[:11]  # the first tenth of the movement
+    worst = []
+    for basis, S, T, cov_y in stroke_covariances:
+        nb = basis.n_basis
+        Phi = basis.features(phases)
+        per_phase = [
+            np.einsum("nk,dkel,nl->nde", Phi, C.reshape(2, nb, 2, nb), Phi) + cov_y for C in (S, T)
+        ]
+        for a, b in zip(*per_phase, strict=True):
+            L_inv = np.linalg.inv(np.linalg.cholesky(a))
+            worst.append(np.linalg.eigvalsh(L_inv @ b @ L_inv.T)[[0, -1]])
+    worst = np.array(worst)
+    assert worst.min() > 0.5 and worst.max() < 2.0, (worst.min(), worst.max())

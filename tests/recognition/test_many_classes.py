@@ -110,13 +110,16 @@ def test_the_filter_is_as_accurate_as_the_integral_and_dtw_from_a_third_of_the_w
 @pytest.mark.xfail(
     strict=True,
     reason="issue 13, open: at 20 % the filter is 0.75 against the integral's 0.80 and DTW's "
-    "0.78; of the five recordings only the filter misses there, three are of class s03, whose "
-    "alignment puts two of its four onsets 0.25-0.32 s before their recordings (which rest "
-    "first), so that its mean at phase 0 is an extrapolation 2.5 mm off the start, which the "
-    "filter's waiting state pays for while the movement rests. Keeping the onset of a "
-    "recording that rests first inside it (tried on a branch) gives the filter 0.82 here, but "
-    "moves shrinkage's early recognition on strokes(0) at 20 % below none (0.778 against "
-    "0.800), a property that already fails by one recording of 90 on seeds 1, 4 and 5",
+    "0.78; three of the five recordings only the filter misses are of class s03, whose "
+    "alignment puts two onsets 0.25-0.32 s before recordings that rest first, so that the "
+    "filter's waiting state pays for a mean at phase 0 2.5 mm off the start. Keeping such "
+    "onsets inside their recordings (branch s14-13) gives 0.82 here and holds at every tenth "
+    "on strokes seeds 0, 3, 5 (main: seed 5 only). It is not on main because it moves two "
+    "other tests: shrinkage's early recognition on strokes(0) at 20 % (0.778 against 0.800 "
+    "unshrunk; decided by evidence gathered at rest between classes that share their start), "
+    "and the gain of the phase estimator's time-warped copies (0.93 of the error without "
+    "them, the test asks 0.85: without copies the error falls, 0.0447 to 0.0358, since the "
+    "rests are then labelled phase 0, up to 0.15 before)",
 )
 def test_the_filter_is_as_accurate_as_the_integral_and_dtw_at_every_tenth(
     accuracies: dict[str, np.ndarray],

@@ -116,7 +116,8 @@ def test_the_filter_is_as_accurate_as_the_integral_and_dtw_from_a_third_of_the_w
     "onsets inside their recordings (branch s14-13) gives 0.82 here and holds at every tenth "
     "on strokes seeds 0, 3, 5 (main: seed 5 only). It is not on main because it moves two "
     "other tests: shrinkage's early recognition on strokes(0) at 20 % (0.778 against 0.800 "
-    "unshrunk; decided by evidence gathered at rest between classes that share their start), "
+    "unshrunk; the property fails on all of seeds 0-5: the unshrunk start narrows with right "
+    "onsets, the shrinkage target's does not; docs/design.md, 'Fit'), "
     "and the gain of the phase estimator's time-warped copies (0.93 of the error without "
     "them, the test asks 0.85: without copies the error falls, 0.0447 to 0.0358, since the "
     "rests are then labelled phase 0, up to 0.15 before)",

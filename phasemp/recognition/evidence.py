@@ -108,15 +108,11 @@ class Evidence:
             any_missing: Whether y may hold NaN.
             grid: Whether to return the phase posteriors on the whole grid.
         """
+        if len(t) == 1:
+            return self._integral_one(t, y, any_missing, grid)
         prior = self.phase_prior
         mean, std = prior.moments(t)
         windowed = prior.most_points(std) <= self._largest_window  # else the whole grid
-        if len(t) == 1:  # one sample (a stream's update): no grouping, no copies
-            if not windowed[0]:
-                return Terms(*self._on_grid(y, mean, std, any_missing, grid))
-            lo, width = prior.widths(mean, std)
-            size = int(self._window_sizes[np.maximum.reduce(width, axis=1)][0])
-            return Terms(*self._block(size, y, lo, mean, std, any_missing, grid))
         n, k = len(t), self.n_classes
         sizes = np.full(n, prior.n_phase)
         lo = np.zeros((n, k), dtype=np.intp)
@@ -135,6 +131,20 @@ class Evidence:
                 if post is not None:
                     post[r] = parts[2]
         return Terms(inc, moments, post)
+
+    def _integral_one(self, t: np.ndarray, y: np.ndarray, any_missing: bool, grid: bool) -> Terms:
+        """:meth:`integral` of one sample (a stream's update): no grouping, no copies.
+
+        The same decision and the same arithmetic as a row of the vectorised path, with the
+        bound on the points needed on a float.
+        """
+        prior = self.phase_prior
+        mean, std = prior.moments(t)
+        if prior.most_points_one(std[0]) > self._largest_window:
+            return Terms(*self._on_grid(y, mean, std, any_missing, grid))
+        lo, width = prior.widths(mean, std)
+        size = int(self._window_sizes[int(np.maximum.reduce(width, axis=None))])
+        return Terms(*self._block(size, y, lo, mean, std, any_missing, grid))
 
     def _block(
         self,

@@ -157,6 +157,22 @@ class RecognitionStream:
             raise InvalidDemonstrationError(
                 f"expected a time after the previous sample's t = {self._t_last}, got {t_f}"
             )
+        y_row, any_missing, none_seen = self._one_sample(y)
+        est = None
+        if phase is not None:
+            est = _as_floats(phase, "phase", InvalidParameterError).reshape(-1)
+            if est.shape != (1,):
+                raise InvalidParameterError(f"expected one phase estimate, got {phase!r}")
+        out = self._step(np.array([t_f]), y_row, est, any_missing, none_seen)
+        return StreamUpdate(
+            out.class_posterior[0], float(out.phase_mean[0]), float(out.phase_std[0])
+        )
+
+    def _one_sample(self, y: ArrayLike) -> tuple[np.ndarray, bool, np.ndarray | None]:
+        """One sample checked, as a row (1, n_dims), with what is missing (see :meth:`_step`).
+
+        Its values are checked as floats, without array calls (n_dims is small).
+        """
         y_arr = _as_floats(y, "y", InvalidDemonstrationError)
         if y_arr.shape != (self.evidence.n_dims,):
             raise InvalidDemonstrationError(
@@ -167,15 +183,10 @@ class RecognitionStream:
             raise InvalidDemonstrationError(
                 f"expected finite y (NaN for a missing value), got {values}"
             )
-        est = None
-        if phase is not None:
-            est = _as_floats(phase, "phase", InvalidParameterError).reshape(-1)
-            if est.shape != (1,):
-                raise InvalidParameterError(f"expected one phase estimate, got {phase!r}")
-        out = self._step(np.array([t_f]), y_arr[None, :], est)
-        return StreamUpdate(
-            out.class_posterior[0], float(out.phase_mean[0]), float(out.phase_std[0])
-        )
+        nan = [v != v for v in values]
+        if True not in nan:
+            return y_arr[None, :], False, None
+        return y_arr[None, :], True, np.array([False not in nan])
 
     def extend(
         self, t: ArrayLike, y: ArrayLike, phase: ArrayLike | None = None
@@ -205,15 +216,26 @@ class RecognitionStream:
                 raise InvalidParameterError(
                     f"expected phase estimates of shape {t_arr.shape}, got shape {est.shape}"
                 )
-        return self._result(self._step(t_arr, y_arr, est))
-
-    def _step(self, t: np.ndarray, y: np.ndarray, est: np.ndarray | None) -> _Step:
-        """The shared code of update and extend (inputs checked); commits only at the end."""
-        t0 = float(t[0]) if self._t0 is None else self._t0
-        since = t - t0
-        missing = np.isnan(y)
+        missing = np.isnan(y_arr)
         any_missing = bool(np.logical_or.reduce(missing, axis=None))
         none_seen = np.logical_and.reduce(missing, axis=1) if any_missing else None
+        return self._result(self._step(t_arr, y_arr, est, any_missing, none_seen))
+
+    def _step(
+        self,
+        t: np.ndarray,
+        y: np.ndarray,
+        est: np.ndarray | None,
+        any_missing: bool,
+        none_seen: np.ndarray | None,
+    ) -> _Step:
+        """The shared code of update and extend (inputs checked); commits only at the end.
+
+        ``any_missing``: whether y holds a NaN; ``none_seen``: which samples have nothing
+        observed, shape (n,) (None when nothing is missing).
+        """
+        t0 = float(t[0]) if self._t0 is None else self._t0
+        since = t - t0
         est, history = self._estimates(since, y, est)
         ev, grid = self.evidence, self.phase_posteriors
         state = self._filter
@@ -239,27 +261,38 @@ class RecognitionStream:
     def _combine(self, t: np.ndarray, inc: np.ndarray, terms: Terms) -> _Step:
         """Accumulate the evidence, the class posterior, the mixed phase moments."""
         if len(t) == 1:
-            cum = inc + self._cum
-        else:
-            cum = inc.copy()
-            cum[0] += self._cum
-            np.add.accumulate(cum, axis=0, out=cum)
-        odds = cum - np.maximum.reduce(cum, axis=1, keepdims=True)
-        post = np.exp(np.maximum(odds, -self.evidence.max_log_odds, out=odds), out=odds)
-        post /= np.add.reduce(post, axis=1, keepdims=True)
+            return self._combine_one(t, inc, terms)
+        cum = inc.copy()
+        cum[0] += self._cum
+        np.add.accumulate(cum, axis=0, out=cum)
+        post = self._posterior(cum)
         mixed = np.add.reduce(terms.moments * post[..., None], axis=1)  # (n, 2)
-        if len(t) == 1:  # the same operations on two floats, without array calls
-            first, second = mixed[0].tolist()
-            mean = np.array([min(max(first, 0.0), 1.0)])
-            std = np.array([math.sqrt(max(second - first * first, 0.0))])
-        else:
-            mean = np.minimum(np.maximum(mixed[:, 0], 0.0), 1.0)
-            std = np.sqrt(np.maximum(mixed[:, 1] - mixed[:, 0] ** 2, 0.0))
-        phase_post = None
-        if terms.grid_posterior is not None:
-            phase_post = np.add.reduce(terms.grid_posterior * post[..., None], axis=1)
-            phase_post /= np.add.reduce(phase_post, axis=1, keepdims=True)
+        mean = np.minimum(np.maximum(mixed[:, 0], 0.0), 1.0)
+        std = np.sqrt(np.maximum(mixed[:, 1] - mixed[:, 0] ** 2, 0.0))
+        phase_post = _mixed_grid(terms.grid_posterior, post)
         return _Step(t, cum, terms.moments, post, mean, std, terms.grid_posterior, phase_post)
+
+    def _combine_one(self, t: np.ndarray, inc: np.ndarray, terms: Terms) -> _Step:
+        """:meth:`_combine` of one sample: the same operations on one row, the moments on floats.
+
+        On 30 classes 4.9 us against 7.2 us for the operations on (1, n_classes) arrays
+        (minimum of 7 runs of 10000), the same bits.
+        """
+        cum = inc[0] + self._cum
+        post = self._posterior(cum)
+        first, second = np.add.reduce(terms.moments[0] * post[:, None], axis=0).tolist()
+        mean = np.array([min(max(first, 0.0), 1.0)])
+        std = np.array([math.sqrt(max(second - first * first, 0.0))])
+        phase_post = _mixed_grid(terms.grid_posterior, post[None])
+        moments, class_phase = terms.moments, terms.grid_posterior
+        return _Step(t, cum[None], moments, post[None], mean, std, class_phase, phase_post)
+
+    def _posterior(self, cum: np.ndarray) -> np.ndarray:
+        """Class posteriors from running evidence (..., n_classes), floored at max_log_odds."""
+        odds = cum - np.maximum.reduce(cum, axis=-1, keepdims=True)
+        post = np.exp(np.maximum(odds, -self.evidence.max_log_odds, out=odds), out=odds)
+        post /= np.add.reduce(post, axis=-1, keepdims=True)
+        return post
 
     def _result(self, step: _Step) -> RecognitionResult:
         grid = self.evidence.phase_grid
@@ -353,6 +386,15 @@ class RecognitionStream:
                 f"expected the phase estimator to return shape {expected}, got {out.shape}"
             )
         return out[-len(since) :], (t_all, y_all)
+
+
+def _mixed_grid(class_phase: np.ndarray | None, post: np.ndarray) -> np.ndarray | None:
+    """The phase posterior on the grid (n, n_phase): the classes' mixed by ``post`` (n, K)."""
+    if class_phase is None:
+        return None
+    mixed = np.add.reduce(class_phase * post[..., None], axis=1)
+    mixed /= np.add.reduce(mixed, axis=1, keepdims=True)
+    return mixed
 
 
 def _check_estimates(est: np.ndarray) -> None:

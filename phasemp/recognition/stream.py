@@ -22,6 +22,7 @@ from numpy.typing import ArrayLike
 
 from phasemp.demonstration import check_times
 from phasemp.errors import InvalidDemonstrationError, InvalidParameterError, UnknownNameError
+from phasemp.recognition.estimator_feed import EstimatorFeed
 from phasemp.recognition.evidence import Evidence, Terms
 from phasemp.recognition.filter_state import FilterState
 from phasemp.recognition.result import (
@@ -59,7 +60,9 @@ class RecognitionStream:
             samples seen so far, their times since ``t0`` (only the last
             ``phase_estimate.window`` of them if it has an integer attribute ``window``: it
             must then look no further back; for one new sample its ``estimate_latest(t, y) ->
-            float``, if it has one), or ``None`` to pass ``phase`` to every :meth:`update`.
+            float``, if it has one; both read once, here; the arrays it is given are read-only
+            views, see :mod:`~phasemp.recognition.estimator_feed`), or ``None`` to pass
+            ``phase`` to every :meth:`update`.
         t0: The time, on the stream's clock, at which the recording starts in the sense of the
             training recordings (their ``t = 0``, e.g. the go signal), in [s]; default: the
             time of the first sample. Every method reads times as ``t - t0``: "integral" and
@@ -97,7 +100,8 @@ class RecognitionStream:
         self._filter: FilterState = evidence.phase_filter.initial_state()
         self._t_last: float | None = None
         self._n_samples = 0
-        self._history = (np.empty(0), np.empty((0, evidence.n_dims)))  # for an estimator only
+        self._n_dims = evidence.n_dims
+        self._feed = None if phase_estimate is None else EstimatorFeed(phase_estimate, self._n_dims)
         self._last: _Step | None = None
 
     @property
@@ -174,9 +178,9 @@ class RecognitionStream:
         Its values are checked as floats, without array calls (n_dims is small).
         """
         y_arr = _as_floats(y, "y", InvalidDemonstrationError)
-        if y_arr.shape != (self.evidence.n_dims,):
+        if y_arr.shape != (self._n_dims,):
             raise InvalidDemonstrationError(
-                f"expected one sample y of shape ({self.evidence.n_dims},), got shape {y_arr.shape}"
+                f"expected one sample y of shape ({self._n_dims},), got shape {y_arr.shape}"
             )
         values = y_arr.tolist()
         if math.inf in values or -math.inf in values:
@@ -236,7 +240,7 @@ class RecognitionStream:
         """
         t0 = float(t[0]) if self._t0 is None else self._t0
         since = t - t0
-        est, history = self._estimates(since, y, est)
+        est, called = self._estimates(since, y, est)
         ev, grid = self.evidence, self.phase_posteriors
         state = self._filter
         if self.method == "filter":
@@ -251,7 +255,9 @@ class RecognitionStream:
             inc[none_seen] = 0.0  # nothing observed: the sample changes nothing
         step = self._combine(t, inc, terms)
         # Commit: nothing above changed the stream.
-        self._t0, self._filter, self._history = t0, state, history
+        self._t0, self._filter = t0, state
+        if called:
+            self._feed.commit(len(t))  # type: ignore[union-attr]
         self._cum = step.log_evidence[-1].copy()
         self._t_last = float(t[-1])
         self._n_samples += len(t)
@@ -342,50 +348,24 @@ class RecognitionStream:
 
     def _estimates(
         self, since: np.ndarray, y: np.ndarray, est: np.ndarray | None
-    ) -> tuple[np.ndarray | None, tuple[np.ndarray, np.ndarray]]:
-        """The estimates of the new samples (checked), and the estimator's new history."""
-        history = self._history
+    ) -> tuple[np.ndarray | None, bool]:
+        """The estimates of the new samples (checked), and whether the estimator was called."""
         if self.method != "estimate":
             if est is not None:
                 raise InvalidParameterError(
                     f"phase estimates are used by method 'estimate' only, not {self.method!r}"
                 )
-            return None, history
+            return None, False
+        called = est is None
         if est is None:
-            if self.phase_estimate is None:
+            if self._feed is None:
                 raise InvalidParameterError(
                     "method 'estimate' needs phase estimates: give phase_estimate (an array of "
                     "shape (n_steps,) or a callable (t, y) -> phase), or pass phase= to update"
                 )
-            est, history = self._call_estimator(since, y)
+            est = self._feed.phases(since, y)
         _check_estimates(est)
-        return est, history
-
-    def _call_estimator(
-        self, since: np.ndarray, y: np.ndarray
-    ) -> tuple[np.ndarray, tuple[np.ndarray, np.ndarray]]:
-        assert self.phase_estimate is not None
-        t_all = np.concatenate([self._history[0], since])
-        y_all = np.concatenate([self._history[1], y])
-        window = getattr(self.phase_estimate, "window", None)
-        if isinstance(window, int) and window > 0:  # it sees no further back: keep no more
-            keep = window + len(since)
-            t_all, y_all = t_all[-keep:], y_all[-keep:]
-        latest = getattr(self.phase_estimate, "estimate_latest", None)
-        if len(since) == 1 and callable(latest):  # one new sample: only its phase is needed
-            out = _as_floats(latest(t_all, y_all), "the estimator's phase", InvalidParameterError)
-            out = out.reshape(-1)
-            expected: tuple[int, ...] = (1,)
-        else:
-            out = _as_floats(
-                self.phase_estimate(t_all, y_all), "the estimator's phases", InvalidParameterError
-            )
-            expected = t_all.shape
-        if out.shape != expected:
-            raise InvalidParameterError(
-                f"expected the phase estimator to return shape {expected}, got {out.shape}"
-            )
-        return out[-len(since) :], (t_all, y_all)
+        return est, called
 
 
 def _mixed_grid(class_phase: np.ndarray | None, post: np.ndarray) -> np.ndarray | None:

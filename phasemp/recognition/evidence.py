@@ -13,6 +13,7 @@ asked for. It keeps no state; the filter's state and the running sums are the
 from __future__ import annotations
 
 import functools
+import math
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -28,6 +29,7 @@ __all__ = ["Evidence", "Terms"]
 
 _MIN_WINDOW = 4  # fewest grid points a window holds
 _BLOCK = 8  # samples evaluated at once: arrays of about 200 kB on 30 classes stay in cache
+_SHIFT_MARGIN = 300.0  # nats below 0 that the largest shifted exponent may lie (exp: -708)
 
 
 class Terms(NamedTuple):
@@ -167,19 +169,49 @@ class Evidence:
         """The integral on the whole grid, laid out (sample, class, grid point).
 
         The arrays are updated in place, and the weights' sum and their first two moments over
-        the grid come from one matrix product with the columns 1, phase, phase^2.
+        the grid come from one matrix product with the columns 1, phase, phase^2. The
+        exponents of each (sample, class) are shifted by :meth:`_grid_top`.
         """
         joint = self.observation.log_density_grid(y, any_missing)  # (n, K, J)
         log_w, log_norm = self._quadrature.log_weights(mean, std)
         joint += log_w
-        top = np.maximum.reduce(joint, axis=2, keepdims=True)
-        joint -= top
+        top = self._grid_top(joint, log_norm)
+        joint -= top[..., None]
         e = np.exp(np.maximum(joint, EXP_FLOOR, out=joint), out=joint)
-        sums = (e.reshape(-1, e.shape[2]) @ self._quadrature.powers.T).reshape(*top.shape[:2], 3)
+        sums = (e.reshape(-1, e.shape[2]) @ self._quadrature.powers.T).reshape(*top.shape, 3)
         total = sums[..., 0]
         moments = sums[..., 1:] / total[..., None]
         post = e / total[..., None] if grid else None
-        return np.log(total) + top[..., 0] - log_norm, moments, post
+        return np.log(total) + top - log_norm, moments, post
+
+    def _grid_top(self, joint: np.ndarray, log_norm: np.ndarray) -> np.ndarray:
+        """The shift of the exponents ``joint`` (n, K, J) of each (sample, class), (n, K).
+
+        ``log_norm + peak`` (the log-sum of the weights plus the largest log-density on the
+        grid) where the outlier floor holds the densities within ``max_sample_log_odds`` of
+        the peak: no exponent is then above 0 (each log-weight is below its log-sum) and the
+        largest is above ``-(max_sample_log_odds + log n_phase)``, far from the floor of exp
+        (a sample with missing values, held to the full sample's peak, moves that bound by the
+        log-deviations and log-widths of what is missing). It spares the reduction over the
+        grid: 3.7 us of the 62 us of one sample's integral on 30 classes. Without such a floor,
+        the largest exponent itself.
+        """
+        if self._peak is None:
+            return np.maximum.reduce(joint, axis=2)
+        return log_norm + self._peak
+
+    @functools.cached_property
+    def _peak(self) -> float | None:
+        """The largest log-density on the grid, if it may shift the exponents (else None)."""
+        obs = self.observation
+        if not obs.max_sample_log_odds + np.log(len(self.phase_grid)) < _SHIFT_MARGIN:
+            return None
+        return obs.table(np.ones(self.n_dims, dtype=bool)).peak
+
+    @functools.cached_property
+    def _squared_grid(self) -> list[float]:
+        """The grid's phases squared (``PhaseQuadrature.powers[2]``), as floats."""
+        return list(self._quadrature.powers[2].tolist())
 
     @functools.cached_property
     def _window_sizes(self) -> np.ndarray:
@@ -230,6 +262,10 @@ class Evidence:
             any_missing: Whether y may hold NaN.
             grid: Whether to return the phase posteriors on the whole grid.
         """
+        if len(est) == 1:  # a stream's update: the test on a float
+            if math.isfinite(float(est[0])):
+                return self._at(est, y, any_missing, grid)
+            return self.integral(t, y, any_missing, grid)
         at = np.isfinite(est)
         if not np.logical_or.reduce(at):
             return self.integral(t, y, any_missing, grid)
@@ -254,10 +290,14 @@ class Evidence:
         """Every sample at its estimate: the mass split onto the estimate's grid neighbours."""
         inc = self.observation.log_density_at(est, y, any_missing)
         lo, frac = neighbours(est, self.phase_grid)
-        sq = self._quadrature.powers[2]  # the grid's phases squared
         moments = np.empty((len(est), self.n_classes, 2))
         moments[..., 0] = est[:, None]
-        moments[..., 1] = (sq[lo] + frac * (sq[lo + 1] - sq[lo]))[:, None]
+        if len(est) == 1:  # the same operations on floats (2 us less of 40, one sample)
+            i, f, sq = int(lo[0]), float(frac[0]), self._squared_grid
+            moments[..., 1] = sq[i] + f * (sq[i + 1] - sq[i])
+        else:
+            sq = self._quadrature.powers[2]  # the grid's phases squared
+            moments[..., 1] = (sq[lo] + frac * (sq[lo + 1] - sq[lo]))[:, None]
         post = None
         if grid:
             post = np.empty((len(est), self.n_classes, len(sq)))

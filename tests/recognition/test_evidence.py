@@ -1,9 +1,11 @@
 """Tests of Evidence (phasemp/recognition/evidence.py): each sample's terms, Eq. 9 and Eq. 11."""
 
 import numpy as np
+import pytest
 from scipy.special import logsumexp
 
 from phasemp.demonstration import DemonstrationSplit
+from phasemp.recognition.evidence import Terms
 from phasemp.recognition.library import MovementLibrary
 
 
@@ -58,3 +60,90 @@ def test_the_bound_on_the_points_needed_is_never_below_the_points_counted(
     _, width = prior.widths(mean, std)
     excess = prior.most_points(std) - width.max(axis=1)
     assert np.all((excess >= 0.0) & (excess <= 2.0))
+
+
+def test_the_floored_integral_matches_a_plain_loop_with_glitches(
+    library: MovementLibrary, split: DemonstrationSplit
+) -> None:
+    """With the outlier floor the exponents are shifted by a bound, not their maximum."""
+    demo = split.test[3]
+    y = demo.y[::6].copy()
+    t = demo.t[::6]
+    y[2] = [1e8, -1e8]  # a glitch: every density at the floor
+    y[5] += 0.05  # off every class: some densities at the floor
+    res = library.recognize(t, y)
+    obs = library.evidence.observation
+    floor = np.log(obs.outlier_probability) - np.log(np.diff(obs.outlier_box, axis=0)).sum()
+    grid = library.phase_grid
+    expected = np.empty((len(t), library.n_classes))
+    for k, model in enumerate(library.models):
+        mean, cov = model.mean(grid), model.cov(grid, observation_noise=True)
+        w = model.phase_distribution_.weights(t - t[0], grid)
+        for n in range(len(t)):
+            log_n = [
+                -0.5 * (r @ np.linalg.solve(c, r) + np.linalg.slogdet(2 * np.pi * c)[1])
+                for r, c in zip(y[n] - mean, cov, strict=True)
+            ]
+            with np.errstate(divide="ignore"):
+                expected[n, k] = logsumexp(np.maximum(log_n, floor) + np.log(w[n]))
+    cum = np.cumsum(expected, axis=0) + library.log_prior
+    np.testing.assert_allclose(res.log_evidence, cum, rtol=1e-9, atol=1e-6)
+
+
+@pytest.fixture(scope="module")
+def narrow_library(split: DemonstrationSplit) -> MovementLibrary:
+    """Reaching with p(phase | t) allowed as narrow as 0.002: samples on windows of the grid."""
+    demos = {label: split.by_label(label) for label in split.labels}
+    return MovementLibrary.fit(demos, min_phase_std=0.002)
+
+
+@pytest.mark.parametrize("which", ["library", "narrow_library"])
+def test_the_terms_of_one_sample_are_its_row_of_a_batch(
+    which: str, split: DemonstrationSplit, phase_of, request
+) -> None:
+    lib: MovementLibrary = request.getfixturevalue(which)
+    ev, prior = lib.evidence, lib.evidence.phase_prior
+    demo = split.test[7]
+    t, y = demo.t - demo.t[0], demo.y.copy()
+    y[[4, 40]] = [1e8, -1e8]
+    y[[9, 30, 31], 0] = np.nan
+    y[50] = np.nan
+    est = np.clip(phase_of(demo), 0.0, 1.0)
+    est[[3, 9, 60]] = np.nan
+    windowed = np.mean(prior.most_points(prior.moments(t)[1]) <= ev._largest_window)
+    if which == "library":
+        assert windowed == 0.0  # every sample on the whole grid
+    else:
+        assert 0.1 < windowed < 1.0  # on windows and on the whole grid
+    for grid in (False, True):
+        for at in (None, est):
+
+            def terms(rows: slice, at: np.ndarray | None = at, grid: bool = grid) -> Terms:
+                if at is None:
+                    return ev.integral(t[rows], y[rows], True, grid)
+                return ev.at_estimates(t[rows], y[rows], at[rows], True, grid)
+
+            batch = terms(slice(None))
+            for i in range(len(t)):
+                row = terms(slice(i, i + 1))
+                np.testing.assert_allclose(row.increment, batch.increment[i : i + 1], atol=1e-12)
+                np.testing.assert_allclose(row.moments, batch.moments[i : i + 1], atol=1e-14)
+                if grid:
+                    np.testing.assert_allclose(
+                        row.grid_posterior, batch.grid_posterior[i : i + 1], atol=1e-14
+                    )
+
+
+def test_p_phase_given_t_of_one_time_is_its_row_of_a_batch_to_the_bit(
+    library: MovementLibrary,
+) -> None:
+    prior = library.evidence.phase_prior
+    rng = np.random.default_rng(5)
+    times = prior._times
+    t = np.concatenate([rng.uniform(times[0] - 1, times[-1] + 1, 300), times, [-1e9, 1e9]])
+    mean, std = prior.moments(t)
+    for i in range(len(t)):
+        one_mean, one_std = prior.moments(t[i : i + 1])
+        np.testing.assert_array_equal(one_mean, mean[i : i + 1])
+        np.testing.assert_array_equal(one_std, std[i : i + 1])
+        assert prior.most_points_one(std[i]) == prior.most_points(std[i : i + 1])[0]

@@ -80,3 +80,13 @@ def test_every_accepted_levenberg_marquardt_step_lowers_the_loss():
     assert np.all(np.diff(hist.loss) < 0)
     assert hist.loss[-1] < 1e-2 * hist.loss[0]
     assert np.mean((net.forward(theta, X) - target) ** 2) == pytest.approx(hist.loss[-1])
+
+
+def test_layers_are_views_of_the_flat_weights_in_their_documented_order():
+    net = MLP((5, 4, 3, 1))
+    theta = np.random.default_rng(3).normal(size=net.n_weights)
+    layers = net.layers(theta)
+    assert [W.shape for W, _ in layers] == [(4, 5), (3, 4), (1, 3)]
+    flat = np.concatenate([np.concatenate([W.ravel(), b]) for W, b in layers])
+    np.testing.assert_array_equal(flat, theta)
+    assert all(np.shares_memory(W, theta) and np.shares_memory(b, theta) for W, b in layers)

@@ -1,5 +1,6 @@
 """Tests of PhaseEstimator (phasemp/recognition/phase_estimator.py), the paper's perception."""
 
+import copy
 from types import SimpleNamespace
 
 import numpy as np
@@ -72,6 +73,18 @@ def test_estimate_on_growing_prefixes_matches_predict_on_the_whole(
         fitted_estimator.predict(demo.t, changed),
         atol=1e-12,
     )
+
+
+def test_weights_set_anew_are_used_at_once(estimator_data, fitted_estimator):
+    """The estimator splits its weights by layer once; new weights are split anew."""
+    demo = estimator_data[2][0]
+    est = copy.deepcopy(fitted_estimator)
+    before = est.estimate_latest(demo.t, demo.y)
+    est.weights_ = 0.5 * fitted_estimator.weights_
+    inputs = est._normalise(_windows(demo.t, demo.y, est.window))
+    expected = est.network.forward(est.weights_, inputs)
+    np.testing.assert_array_equal(est.predict(demo.t, demo.y), expected)
+    assert est.estimate_latest(demo.t, demo.y) != before
 
 
 def test_a_window_longer_than_the_demonstration_is_edge_padded(fitted_estimator):

@@ -335,3 +335,82 @@ def test_values_that_are_not_numbers_raise_phasemp_errors(library: MovementLibra
     with pytest.raises(InvalidDemonstrationError, match="expected t numbers"):
         library.recognize(["a", "b"], np.zeros((2, 2)))
     assert stream.n_samples == 0
+
+
+# ---------------------------------------------------------------- one sample against a run
+@pytest.mark.parametrize("method", METHODS)
+@pytest.mark.parametrize("offset", [None, 5.0])
+def test_updates_give_the_batch_numbers_with_glitches_gaps_clocks_and_posteriors(
+    library: MovementLibrary, split: DemonstrationSplit, method: str, offset, phase_of
+) -> None:
+    """Each update against the batch's row: a glitch of 1e8, gaps, a clock origin t0."""
+    demo = split.test[9]
+    t = demo.t + (0.0 if offset is None else offset)
+    y = demo.y.copy()
+    y[6] = [1e8, -1e8]
+    y[[15, 16], 1] = np.nan
+    y[25] = np.nan
+    phase = np.clip(phase_of(demo), 0.0, 1.0) if method == "estimate" else None
+    if phase is not None:
+        phase[[2, 40]] = np.nan  # no estimate: the integral stands in
+    t0 = None if offset is None else offset - 0.05
+    batch = library.recognize(t, y, method, phase, t0=t0, phase_posteriors=True)
+    stream = library.stream(method, t0=t0, phase_posteriors=True)
+    for i in range(len(t)):
+        out = stream.update(t[i], y[i], None if phase is None else phase[i])
+        np.testing.assert_allclose(out.class_posterior, batch.class_posterior[i], atol=1e-12)
+        assert out.phase_mean == pytest.approx(batch.phase_mean[i], abs=1e-12)
+        assert out.phase_std == pytest.approx(batch.phase_std[i], abs=1e-9)
+    last = stream.last
+    assert last is not None and stream.t0 == (t[0] if t0 is None else t0)
+    # The filter prunes the classes out of the race (here 700 nats behind) by how the samples
+    # came: their evidence differs by what that drops (1e-4 nats), their posterior sits at its
+    # floor either way.
+    if method != "filter":
+        np.testing.assert_allclose(last.log_evidence[0], batch.log_evidence[-1], rtol=1e-13)
+    np.testing.assert_allclose(last.phase_posterior[0], batch.phase_posterior[-1], atol=1e-12)
+    np.testing.assert_array_equal(last.phase_map, batch.phase_map[-1:])
+
+
+def test_a_stream_with_the_phase_estimator_gives_the_batch_numbers(
+    library: MovementLibrary, split: DemonstrationSplit, fitted_estimator
+) -> None:
+    """One sample at a time through estimate_latest and its window, against one call."""
+    demo = split.test[10]
+    y = demo.y.copy()
+    y[12] = np.nan  # the windows that hold it give no estimate: the integral stands in
+    batch = library.recognize(demo.t, y, "estimate", fitted_estimator)
+    stream = library.stream("estimate", fitted_estimator)
+    post = np.array(
+        [stream.update(t, row).class_posterior for t, row in zip(demo.t, y, strict=True)]
+    )
+    np.testing.assert_allclose(post, batch.class_posterior, atol=1e-12)
+    estimates = fitted_estimator.predict(demo.t - demo.t[0], y)
+    assert np.isnan(estimates).sum() == fitted_estimator.window  # both paths were taken
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_refused_updates_leave_the_stream_as_it_was(
+    library: MovementLibrary, split: DemonstrationSplit, method: str, phase_of
+) -> None:
+    demo = split.test[11]
+    phase = np.clip(phase_of(demo), 0.0, 1.0)
+    given = method == "estimate"
+    clean = library.stream(method)
+    stream = library.stream(method)
+    bad = [
+        ({"t": demo.t[0] - 1.0}, InvalidDemonstrationError),  # not after the previous
+        ({"y": [np.inf, 0.0]}, InvalidDemonstrationError),
+        ({"y": [0.0, 0.0, 0.0]}, InvalidDemonstrationError),
+        ({"phase": 1.5 if given else 0.5}, InvalidParameterError),
+    ]
+    for i in range(30):
+        args = {"t": demo.t[i], "y": demo.y[i], "phase": phase[i] if given else None}
+        if i > 0:
+            change, error = bad[i % len(bad)]
+            with pytest.raises(error):
+                stream.update(**{**args, **change})
+        a, b = stream.update(**args), clean.update(**args)
+        np.testing.assert_array_equal(a.class_posterior, b.class_posterior)
+        assert (a.phase_mean, a.phase_std) == (b.phase_mean, b.phase_std)
+    assert stream.n_samples == clean.n_samples == 30

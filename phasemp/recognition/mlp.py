@@ -104,7 +104,10 @@ class MLP:
         """:meth:`forward` with the weights already split by :meth:`layers`.
 
         A fixed network evaluated row by row (a stream's phase estimates) splits its weights
-        once: that took 3 of the 20 us of one row's forward pass (40, 20, 10 hidden units).
+        once: that took 3 of the 20 us of one row's forward pass (40, 20, 10 hidden units). One
+        row goes through matrix-vector products: 7.1 us against 9.2 us as a (1, n) matrix
+        (minima of 7 runs of 20000), and the same bits (500 random rows: OpenBLAS computes a
+        one-row matrix product as a matrix-vector product).
 
         Args:
             layers: From :meth:`layers`.
@@ -113,7 +116,13 @@ class MLP:
         Returns:
             Outputs in (0, 1), shape (n_rows,).
         """
-        return self._activations(layers, X)[-1][:, 0]
+        if len(X) != 1:
+            return self._activations(layers, X)[-1][:, 0]
+        act, z = ACTIVATIONS[self.activation][0], X[0]
+        for W, b in layers[:-1]:
+            z = act(W @ z + b)
+        W, b = layers[-1]
+        return _logistic(W @ z + b)
 
     def jacobian(self, theta: np.ndarray, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Outputs and their analytic Jacobian with respect to the weights (backpropagation).

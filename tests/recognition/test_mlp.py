@@ -90,3 +90,15 @@ def test_layers_are_views_of_the_flat_weights_in_their_documented_order():
     flat = np.concatenate([np.concatenate([W.ravel(), b]) for W, b in layers])
     np.testing.assert_array_equal(flat, theta)
     assert all(np.shares_memory(W, theta) and np.shares_memory(b, theta) for W, b in layers)
+
+
+@pytest.mark.parametrize("activation", ["tanh", "logistic"])
+def test_one_row_gives_its_row_of_the_batch(activation):
+    rng = np.random.default_rng(4)
+    net = MLP((41, 40, 20, 10, 1), activation)
+    theta = net.init_weights(rng) + 0.1 * rng.normal(size=net.n_weights)
+    X = rng.normal(size=(50, 41))
+    layers = net.layers(theta)
+    rows = np.concatenate([net.outputs(layers, X[i : i + 1]) for i in range(len(X))])
+    np.testing.assert_allclose(rows, net.forward(theta, X), rtol=0, atol=1e-14)
+    assert rows.shape == (50,) and np.all((rows > 0) & (rows < 1))

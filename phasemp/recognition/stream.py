@@ -48,6 +48,31 @@ class _Step(NamedTuple):
     phase_posterior: np.ndarray | None  # (n, n_phase)
 
 
+class _OneSample(NamedTuple):
+    """What one update produced, made into a :class:`_Step` only when asked for."""
+
+    t: float  # [s], the caller's clock
+    log_evidence: np.ndarray  # (K,)
+    class_posterior: np.ndarray  # (K,)
+    phase_mean: float
+    phase_std: float
+    terms: Terms
+
+    def step(self) -> _Step:
+        """As a run of one sample."""
+        post, terms = self.class_posterior[None], self.terms
+        return _Step(
+            np.array([self.t]),
+            self.log_evidence[None],
+            terms.moments,
+            post,
+            np.array([self.phase_mean]),
+            np.array([self.phase_std]),
+            terms.grid_posterior,
+            _mixed_grid(terms.grid_posterior, post),
+        )
+
+
 class RecognitionStream:
     """Online movement and phase recognition; create with :meth:`MovementLibrary.stream`.
 
@@ -97,12 +122,13 @@ class RecognitionStream:
         self.phase_posteriors = bool(phase_posteriors)
         self._t0 = None if t0 is None else _finite_time(t0, "t0")
         self._cum = evidence.log_prior.copy()
+        self._least_log_odds = -evidence.max_log_odds
         self._filter: FilterState = evidence.phase_filter.initial_state()
         self._t_last: float | None = None
         self._n_samples = 0
         self._n_dims = evidence.n_dims
         self._feed = None if phase_estimate is None else EstimatorFeed(phase_estimate, self._n_dims)
-        self._last: _Step | None = None
+        self._last: _Step | _OneSample | None = None
 
     @property
     def labels(self) -> tuple[str, ...]:
@@ -121,22 +147,11 @@ class RecognitionStream:
 
     @property
     def last(self) -> RecognitionResult | None:
-        """The posteriors after the latest sample (None before any)."""
+        """The posteriors after the latest sample (None before any), copies of the stream's."""
         if self._last is None:
             return None
-        last = self._last
-        return self._result(
-            _Step(
-                last.t[-1:],
-                last.log_evidence[-1:],
-                last.moments[-1:],
-                last.class_posterior[-1:],
-                last.phase_mean[-1:],
-                last.phase_std[-1:],
-                None if last.class_phase is None else last.class_phase[-1:],
-                None if last.phase_posterior is None else last.phase_posterior[-1:],
-            )
-        )
+        last = self._last.step() if isinstance(self._last, _OneSample) else self._last
+        return self._result(_Step._make(None if a is None else a[-1:].copy() for a in last))
 
     def update(self, t: float, y: ArrayLike, phase: float | None = None) -> StreamUpdate:
         """Take in one sample.
@@ -167,10 +182,16 @@ class RecognitionStream:
             est = _as_floats(phase, "phase", InvalidParameterError).reshape(-1)
             if est.shape != (1,):
                 raise InvalidParameterError(f"expected one phase estimate, got {phase!r}")
-        out = self._step(np.array([t_f]), y_row, est, any_missing, none_seen)
-        return StreamUpdate(
-            out.class_posterior[0], float(out.phase_mean[0]), float(out.phase_std[0])
-        )
+        t0 = t_f if self._t0 is None else self._t0
+        since = np.array([t_f - t0])
+        terms, state, called = self._terms(since, y_row, est, any_missing, none_seen)
+        cum = terms.increment[0] + self._cum
+        post = self._posterior(cum)
+        first, second = np.add.reduce(terms.moments[0] * post[:, None], axis=0).tolist()
+        mean, std = min(max(first, 0.0), 1.0), math.sqrt(max(second - first * first, 0.0))
+        self._commit(t0, state, called, t_f, 1, cum)
+        self._last = _OneSample(t_f, cum, post, mean, std, terms)  # a _Step when asked for
+        return StreamUpdate(post, mean, std)
 
     def _one_sample(self, y: ArrayLike) -> tuple[np.ndarray, bool, np.ndarray | None]:
         """One sample checked, as a row (1, n_dims), with what is missing (see :meth:`_step`).
@@ -233,13 +254,42 @@ class RecognitionStream:
         any_missing: bool,
         none_seen: np.ndarray | None,
     ) -> _Step:
-        """The shared code of update and extend (inputs checked); commits only at the end.
-
-        ``any_missing``: whether y holds a NaN; ``none_seen``: which samples have nothing
-        observed, shape (n,) (None when nothing is missing).
-        """
+        """A run of samples (inputs checked): the running sums, posteriors, mixed moments."""
         t0 = float(t[0]) if self._t0 is None else self._t0
-        since = t - t0
+        terms, state, called = self._terms(t - t0, y, est, any_missing, none_seen)
+        cum = terms.increment.copy()
+        cum[0] += self._cum
+        np.add.accumulate(cum, axis=0, out=cum)
+        post = self._posterior(cum)
+        mixed = np.add.reduce(terms.moments * post[..., None], axis=1)  # (n, 2)
+        mean = np.minimum(np.maximum(mixed[:, 0], 0.0), 1.0)
+        std = np.sqrt(np.maximum(mixed[:, 1] - mixed[:, 0] ** 2, 0.0))
+        phase_post = _mixed_grid(terms.grid_posterior, post)
+        step = _Step(t, cum, terms.moments, post, mean, std, terms.grid_posterior, phase_post)
+        self._commit(t0, state, called, float(t[-1]), len(t), cum[-1].copy())
+        self._last = step
+        return step
+
+    def _terms(
+        self,
+        since: np.ndarray,
+        y: np.ndarray,
+        est: np.ndarray | None,
+        any_missing: bool,
+        none_seen: np.ndarray | None,
+    ) -> tuple[Terms, FilterState, bool]:
+        """The shared code of update and extend: each sample's terms; changes nothing.
+
+        Args:
+            since: Times since t0, shape (n,), in [s].
+            y: Samples, shape (n, n_dims), checked.
+            est: Phase estimates given, shape (n,), or None.
+            any_missing: Whether y holds a NaN.
+            none_seen: Which samples have nothing observed, shape (n,) (None: none missing).
+
+        Returns:
+            The terms, the filter's new state, whether the estimator was shown the samples.
+        """
         est, called = self._estimates(since, y, est)
         ev, grid = self.evidence, self.phase_posteriors
         state = self._filter
@@ -250,53 +300,24 @@ class RecognitionStream:
             terms = ev.integral(since, y, any_missing, grid)
         else:
             terms = ev.at_estimates(since, y, est, any_missing, grid)
-        inc = terms.increment
         if none_seen is not None:
-            inc[none_seen] = 0.0  # nothing observed: the sample changes nothing
-        step = self._combine(t, inc, terms)
-        # Commit: nothing above changed the stream.
-        self._t0, self._filter = t0, state
+            terms.increment[none_seen] = 0.0  # nothing observed: the sample changes nothing
+        return terms, state, called
+
+    def _commit(
+        self, t0: float, state: FilterState, called: bool, t_last: float, n: int, cum: np.ndarray
+    ) -> None:
+        """Take in what a run of n samples computed (nothing before this changed the stream)."""
+        self._t0, self._filter, self._cum = t0, state, cum
         if called:
-            self._feed.commit(len(t))  # type: ignore[union-attr]
-        self._cum = step.log_evidence[-1].copy()
-        self._t_last = float(t[-1])
-        self._n_samples += len(t)
-        self._last = step
-        return step
-
-    def _combine(self, t: np.ndarray, inc: np.ndarray, terms: Terms) -> _Step:
-        """Accumulate the evidence, the class posterior, the mixed phase moments."""
-        if len(t) == 1:
-            return self._combine_one(t, inc, terms)
-        cum = inc.copy()
-        cum[0] += self._cum
-        np.add.accumulate(cum, axis=0, out=cum)
-        post = self._posterior(cum)
-        mixed = np.add.reduce(terms.moments * post[..., None], axis=1)  # (n, 2)
-        mean = np.minimum(np.maximum(mixed[:, 0], 0.0), 1.0)
-        std = np.sqrt(np.maximum(mixed[:, 1] - mixed[:, 0] ** 2, 0.0))
-        phase_post = _mixed_grid(terms.grid_posterior, post)
-        return _Step(t, cum, terms.moments, post, mean, std, terms.grid_posterior, phase_post)
-
-    def _combine_one(self, t: np.ndarray, inc: np.ndarray, terms: Terms) -> _Step:
-        """:meth:`_combine` of one sample: the same operations on one row, the moments on floats.
-
-        On 30 classes 4.9 us against 7.2 us for the operations on (1, n_classes) arrays
-        (minimum of 7 runs of 10000), the same bits.
-        """
-        cum = inc[0] + self._cum
-        post = self._posterior(cum)
-        first, second = np.add.reduce(terms.moments[0] * post[:, None], axis=0).tolist()
-        mean = np.array([min(max(first, 0.0), 1.0)])
-        std = np.array([math.sqrt(max(second - first * first, 0.0))])
-        phase_post = _mixed_grid(terms.grid_posterior, post[None])
-        moments, class_phase = terms.moments, terms.grid_posterior
-        return _Step(t, cum[None], moments, post[None], mean, std, class_phase, phase_post)
+            self._feed.commit(n)  # type: ignore[union-attr]
+        self._t_last = t_last
+        self._n_samples += n
 
     def _posterior(self, cum: np.ndarray) -> np.ndarray:
         """Class posteriors from running evidence (..., n_classes), floored at max_log_odds."""
         odds = cum - np.maximum.reduce(cum, axis=-1, keepdims=True)
-        post = np.exp(np.maximum(odds, -self.evidence.max_log_odds, out=odds), out=odds)
+        post = np.exp(np.maximum(odds, self._least_log_odds, out=odds), out=odds)
         post /= np.add.reduce(post, axis=-1, keepdims=True)
         return post
 

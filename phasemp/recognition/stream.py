@@ -5,8 +5,13 @@ recognition" and "Phase recognition"), and it owns its state (the running eviden
 filter's posterior, the clock origin, the phase estimator's window):
 :meth:`MovementLibrary.recognize <phasemp.recognition.library.MovementLibrary.recognize>` feeds
 a whole trajectory to a new stream in one vectorised call, :meth:`RecognitionStream.update`
-feeds one sample; both run the same code, so they give the same numbers. The per-sample terms
-come from the library's precomputed :class:`~phasemp.recognition.evidence.Evidence`.
+feeds one sample; both run the same code for each sample's terms (``_terms``), the class
+posterior and the commit, so they give the same numbers; an update does the rest of it on the
+one row, with floats where the vectorised code would make arrays of one element (30 classes,
+integral: 77-85 us an update against 90-104 us when it went through the run's code, same-run
+alternation on a shared machine). The per-sample terms come from the library's precomputed
+:class:`~phasemp.recognition.evidence.Evidence`; what an estimator is shown, from
+:class:`~phasemp.recognition.estimator_feed.EstimatorFeed`.
 
 An update is all or nothing: bad input, or an estimator that raises or returns the wrong
 shape, raises before anything of the stream changes.
@@ -194,7 +199,7 @@ class RecognitionStream:
         return StreamUpdate(post, mean, std)
 
     def _one_sample(self, y: ArrayLike) -> tuple[np.ndarray, bool, np.ndarray | None]:
-        """One sample checked, as a row (1, n_dims), with what is missing (see :meth:`_step`).
+        """One sample checked, as a row (1, n_dims), with what is missing (see :meth:`_terms`).
 
         Its values are checked as floats, without array calls (n_dims is small).
         """

@@ -7,6 +7,7 @@ from scipy.special import logsumexp
 from phasemp.demonstration import DemonstrationSplit
 from phasemp.recognition.evidence import Terms
 from phasemp.recognition.library import MovementLibrary
+from phasemp.recognition.phase_grid import spread
 
 
 def test_the_integral_matches_a_plain_loop_over_classes_and_phases(
@@ -147,3 +148,17 @@ def test_p_phase_given_t_of_one_time_is_its_row_of_a_batch_to_the_bit(
         np.testing.assert_array_equal(one_mean, mean[i : i + 1])
         np.testing.assert_array_equal(one_std, std[i : i + 1])
         assert prior.most_points_one(std[i]) == prior.most_points(std[i : i + 1])[0]
+
+
+def test_the_phase_moments_at_an_estimate_are_those_of_its_mass_on_the_grid(
+    library: MovementLibrary, split: DemonstrationSplit
+) -> None:
+    demo = split.test[2]
+    est = np.concatenate([[0.0, 1.0, 0.5, 0.013], np.linspace(0.0, 1.0, 37)])
+    t, y = demo.t[: len(est)] - demo.t[0], demo.y[: len(est)]
+    terms = library.evidence.at_estimates(t, y, est, False, True)
+    mass = spread(est, library.phase_grid)  # (n, n_phase), rows summing to 1
+    grid, k = library.phase_grid, library.n_classes
+    moments = np.stack([mass @ grid, mass @ grid**2], axis=-1)  # (n, 2)
+    np.testing.assert_allclose(terms.moments, np.repeat(moments[:, None], k, 1), atol=1e-15)
+    np.testing.assert_array_equal(terms.grid_posterior, np.repeat(mass[:, None], k, axis=1))

@@ -116,8 +116,9 @@ class PhasePrior:
         """:meth:`moments` of one time: the same clamp, search and arithmetic on floats.
 
         A stream's update: one bisection and two array operations where the vectorised
-        path makes nine (7.0 us against 1.9 us on 30 classes, medians of alternated runs);
-        the same bits, since every step is the same IEEE operation.
+        path makes nine (3.0 us against 7.2 us on 30 classes, medians of 15 runs over a
+        401-sample recording, alternated processes); the same bits, since every step is the
+        same IEEE operation.
         """
         times = self._time_list
         t = min(max(t, times[0]), times[-1])

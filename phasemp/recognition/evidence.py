@@ -13,6 +13,7 @@ asked for. It keeps no state; the filter's state and the running sums are the
 from __future__ import annotations
 
 import functools
+import math
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -21,13 +22,14 @@ import numpy as np
 from phasemp.learning.phase_distribution import PhaseQuadrature
 from phasemp.recognition.observation_model import EXP_FLOOR, ObservationModel
 from phasemp.recognition.phase_filter import PhaseFilter
-from phasemp.recognition.phase_grid import neighbours, spread
+from phasemp.recognition.phase_grid import spread
 from phasemp.recognition.phase_prior import PhasePrior
 
 __all__ = ["Evidence", "Terms"]
 
 _MIN_WINDOW = 4  # fewest grid points a window holds
 _BLOCK = 8  # samples evaluated at once: arrays of about 200 kB on 30 classes stay in cache
+_SHIFT_MARGIN = 300.0  # nats below 0 that the largest shifted exponent may lie (exp: -708)
 
 
 class Terms(NamedTuple):
@@ -108,15 +110,11 @@ class Evidence:
             any_missing: Whether y may hold NaN.
             grid: Whether to return the phase posteriors on the whole grid.
         """
+        if len(t) == 1:
+            return self._integral_one(t, y, any_missing, grid)
         prior = self.phase_prior
         mean, std = prior.moments(t)
         windowed = prior.most_points(std) <= self._largest_window  # else the whole grid
-        if len(t) == 1:  # one sample (a stream's update): no grouping, no copies
-            if not windowed[0]:
-                return Terms(*self._on_grid(y, mean, std, any_missing, grid))
-            lo, width = prior.widths(mean, std)
-            size = int(self._window_sizes[np.maximum.reduce(width, axis=1)][0])
-            return Terms(*self._block(size, y, lo, mean, std, any_missing, grid))
         n, k = len(t), self.n_classes
         sizes = np.full(n, prior.n_phase)
         lo = np.zeros((n, k), dtype=np.intp)
@@ -135,6 +133,20 @@ class Evidence:
                 if post is not None:
                     post[r] = parts[2]
         return Terms(inc, moments, post)
+
+    def _integral_one(self, t: np.ndarray, y: np.ndarray, any_missing: bool, grid: bool) -> Terms:
+        """:meth:`integral` of one sample (a stream's update): no grouping, no copies.
+
+        The same decision and the same arithmetic as a row of the vectorised path, with the
+        bound on the points needed on a float.
+        """
+        prior = self.phase_prior
+        mean, std = prior.moments(t)
+        if prior.most_points_one(std[0]) > self._largest_window:
+            return Terms(*self._on_grid(y, mean, std, any_missing, grid))
+        lo, width = prior.widths(mean, std)
+        size = int(self._window_sizes[int(np.maximum.reduce(width, axis=None))])
+        return Terms(*self._block(size, y, lo, mean, std, any_missing, grid))
 
     def _block(
         self,
@@ -157,19 +169,44 @@ class Evidence:
         """The integral on the whole grid, laid out (sample, class, grid point).
 
         The arrays are updated in place, and the weights' sum and their first two moments over
-        the grid come from one matrix product with the columns 1, phase, phase^2.
+        the grid come from one matrix product with the columns 1, phase, phase^2. The
+        exponents of each (sample, class) are shifted by :meth:`_grid_top`.
         """
         joint = self.observation.log_density_grid(y, any_missing)  # (n, K, J)
         log_w, log_norm = self._quadrature.log_weights(mean, std)
         joint += log_w
-        top = np.maximum.reduce(joint, axis=2, keepdims=True)
-        joint -= top
+        top = self._grid_top(joint, log_norm)
+        joint -= top[..., None]
         e = np.exp(np.maximum(joint, EXP_FLOOR, out=joint), out=joint)
-        sums = (e.reshape(-1, e.shape[2]) @ self._quadrature.powers.T).reshape(*top.shape[:2], 3)
+        sums = (e.reshape(-1, e.shape[2]) @ self._quadrature.powers.T).reshape(*top.shape, 3)
         total = sums[..., 0]
         moments = sums[..., 1:] / total[..., None]
         post = e / total[..., None] if grid else None
-        return np.log(total) + top[..., 0] - log_norm, moments, post
+        return np.log(total) + top - log_norm, moments, post
+
+    def _grid_top(self, joint: np.ndarray, log_norm: np.ndarray) -> np.ndarray:
+        """The shift of the exponents ``joint`` (n, K, J) of each (sample, class), (n, K).
+
+        ``log_norm + peak`` (the log-sum of the weights plus the largest log-density on the
+        grid) where the outlier floor holds the densities within ``max_sample_log_odds`` of
+        the peak: no exponent is then above 0 (each log-weight is below its log-sum) and the
+        largest is above ``-(max_sample_log_odds + log n_phase)``, far from the floor of exp
+        (a sample with missing values, held to the full sample's peak, moves that bound by the
+        log-deviations and log-widths of what is missing). It spares the reduction over the
+        grid: 3.7 us of the 62 us of one sample's integral on 30 classes. Without such a floor,
+        the largest exponent itself.
+        """
+        if self._peak is None:
+            return np.maximum.reduce(joint, axis=2)
+        return log_norm + self._peak
+
+    @functools.cached_property
+    def _peak(self) -> float | None:
+        """The largest log-density on the grid, if it may shift the exponents (else None)."""
+        obs = self.observation
+        if not obs.max_sample_log_odds + np.log(len(self.phase_grid)) < _SHIFT_MARGIN:
+            return None
+        return obs.table(np.ones(self.n_dims, dtype=bool)).peak
 
     @functools.cached_property
     def _window_sizes(self) -> np.ndarray:
@@ -220,6 +257,10 @@ class Evidence:
             any_missing: Whether y may hold NaN.
             grid: Whether to return the phase posteriors on the whole grid.
         """
+        if len(est) == 1:  # a stream's update: the test on a float
+            if math.isfinite(float(est[0])):
+                return self._at(est, y, any_missing, grid)
+            return self.integral(t, y, any_missing, grid)
         at = np.isfinite(est)
         if not np.logical_or.reduce(at):
             return self.integral(t, y, any_missing, grid)
@@ -241,16 +282,20 @@ class Evidence:
         )
 
     def _at(self, est: np.ndarray, y: np.ndarray, any_missing: bool, grid: bool) -> Terms:
-        """Every sample at its estimate: the mass split onto the estimate's grid neighbours."""
+        """Every sample at its estimate: the mass split onto the estimate's grid neighbours.
+
+        The second moment of that split mass is phase^2 interpolated linearly between the two
+        neighbours, which ``np.interp`` computes: 0.7 us against 4.8 us for the neighbours
+        and the interpolation by hand at one estimate, 5.0 us against 13.8 us at 401 (minima
+        of 7 runs of 20000; they agree to 4e-18).
+        """
         inc = self.observation.log_density_at(est, y, any_missing)
-        lo, frac = neighbours(est, self.phase_grid)
-        sq = self._quadrature.powers[2]  # the grid's phases squared
         moments = np.empty((len(est), self.n_classes, 2))
         moments[..., 0] = est[:, None]
-        moments[..., 1] = (sq[lo] + frac * (sq[lo + 1] - sq[lo]))[:, None]
+        moments[..., 1] = np.interp(est, self.phase_grid, self._quadrature.powers[2])[:, None]
         post = None
         if grid:
-            post = np.empty((len(est), self.n_classes, len(sq)))
+            post = np.empty((len(est), self.n_classes, len(self.phase_grid)))
             post[...] = spread(est, self.phase_grid)[:, None, :]
         return Terms(inc, moments, post)
 

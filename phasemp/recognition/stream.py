@@ -5,8 +5,13 @@ recognition" and "Phase recognition"), and it owns its state (the running eviden
 filter's posterior, the clock origin, the phase estimator's window):
 :meth:`MovementLibrary.recognize <phasemp.recognition.library.MovementLibrary.recognize>` feeds
 a whole trajectory to a new stream in one vectorised call, :meth:`RecognitionStream.update`
-feeds one sample; both run the same code, so they give the same numbers. The per-sample terms
-come from the library's precomputed :class:`~phasemp.recognition.evidence.Evidence`.
+feeds one sample; both run the same code for each sample's terms (``_terms``), the class
+posterior and the commit, so they give the same numbers; an update does the rest of it on the
+one row, with floats where the vectorised code would make arrays of one element (30 classes,
+integral: 77-85 us an update against 90-104 us when it went through the run's code, same-run
+alternation on a shared machine). The per-sample terms come from the library's precomputed
+:class:`~phasemp.recognition.evidence.Evidence`; what an estimator is shown, from
+:class:`~phasemp.recognition.estimator_feed.EstimatorFeed`.
 
 An update is all or nothing: bad input, or an estimator that raises or returns the wrong
 shape, raises before anything of the stream changes.
@@ -22,6 +27,7 @@ from numpy.typing import ArrayLike
 
 from phasemp.demonstration import check_times
 from phasemp.errors import InvalidDemonstrationError, InvalidParameterError, UnknownNameError
+from phasemp.recognition.estimator_feed import EstimatorFeed
 from phasemp.recognition.evidence import Evidence, Terms
 from phasemp.recognition.filter_state import FilterState
 from phasemp.recognition.result import (
@@ -47,6 +53,31 @@ class _Step(NamedTuple):
     phase_posterior: np.ndarray | None  # (n, n_phase)
 
 
+class _OneSample(NamedTuple):
+    """What one update produced, made into a :class:`_Step` only when asked for."""
+
+    t: float  # [s], the caller's clock
+    log_evidence: np.ndarray  # (K,)
+    class_posterior: np.ndarray  # (K,)
+    phase_mean: float
+    phase_std: float
+    terms: Terms
+
+    def step(self) -> _Step:
+        """As a run of one sample."""
+        post, terms = self.class_posterior[None], self.terms
+        return _Step(
+            np.array([self.t]),
+            self.log_evidence[None],
+            terms.moments,
+            post,
+            np.array([self.phase_mean]),
+            np.array([self.phase_std]),
+            terms.grid_posterior,
+            _mixed_grid(terms.grid_posterior, post),
+        )
+
+
 class RecognitionStream:
     """Online movement and phase recognition; create with :meth:`MovementLibrary.stream`.
 
@@ -59,7 +90,9 @@ class RecognitionStream:
             samples seen so far, their times since ``t0`` (only the last
             ``phase_estimate.window`` of them if it has an integer attribute ``window``: it
             must then look no further back; for one new sample its ``estimate_latest(t, y) ->
-            float``, if it has one), or ``None`` to pass ``phase`` to every :meth:`update`.
+            float``, if it has one; both read once, here; the arrays it is given are read-only
+            views, see :mod:`~phasemp.recognition.estimator_feed`), or ``None`` to pass
+            ``phase`` to every :meth:`update`.
         t0: The time, on the stream's clock, at which the recording starts in the sense of the
             training recordings (their ``t = 0``, e.g. the go signal), in [s]; default: the
             time of the first sample. Every method reads times as ``t - t0``: "integral" and
@@ -94,11 +127,13 @@ class RecognitionStream:
         self.phase_posteriors = bool(phase_posteriors)
         self._t0 = None if t0 is None else _finite_time(t0, "t0")
         self._cum = evidence.log_prior.copy()
+        self._least_log_odds = -evidence.max_log_odds
         self._filter: FilterState = evidence.phase_filter.initial_state()
         self._t_last: float | None = None
         self._n_samples = 0
-        self._history = (np.empty(0), np.empty((0, evidence.n_dims)))  # for an estimator only
-        self._last: _Step | None = None
+        self._n_dims = evidence.n_dims
+        self._feed = None if phase_estimate is None else EstimatorFeed(phase_estimate, self._n_dims)
+        self._last: _Step | _OneSample | None = None
 
     @property
     def labels(self) -> tuple[str, ...]:
@@ -117,22 +152,11 @@ class RecognitionStream:
 
     @property
     def last(self) -> RecognitionResult | None:
-        """The posteriors after the latest sample (None before any)."""
+        """The posteriors after the latest sample (None before any), copies of the stream's."""
         if self._last is None:
             return None
-        last = self._last
-        return self._result(
-            _Step(
-                last.t[-1:],
-                last.log_evidence[-1:],
-                last.moments[-1:],
-                last.class_posterior[-1:],
-                last.phase_mean[-1:],
-                last.phase_std[-1:],
-                None if last.class_phase is None else last.class_phase[-1:],
-                None if last.phase_posterior is None else last.phase_posterior[-1:],
-            )
-        )
+        last = self._last.step() if isinstance(self._last, _OneSample) else self._last
+        return self._result(_Step._make(None if a is None else a[-1:].copy() for a in last))
 
     def update(self, t: float, y: ArrayLike, phase: float | None = None) -> StreamUpdate:
         """Take in one sample.
@@ -157,25 +181,42 @@ class RecognitionStream:
             raise InvalidDemonstrationError(
                 f"expected a time after the previous sample's t = {self._t_last}, got {t_f}"
             )
+        y_row, any_missing, none_seen = self._one_sample(y)
+        est = None
+        if phase is not None:
+            est = _as_floats(phase, "phase", InvalidParameterError).reshape(-1)
+            if est.shape != (1,):
+                raise InvalidParameterError(f"expected one phase estimate, got {phase!r}")
+        t0 = t_f if self._t0 is None else self._t0
+        since = np.array([t_f - t0])
+        terms, state, called = self._terms(since, y_row, est, any_missing, none_seen)
+        cum = terms.increment[0] + self._cum
+        post = self._posterior(cum)
+        first, second = np.add.reduce(terms.moments[0] * post[:, None], axis=0).tolist()
+        mean, std = min(max(first, 0.0), 1.0), math.sqrt(max(second - first * first, 0.0))
+        self._commit(t0, state, called, t_f, 1, cum)
+        self._last = _OneSample(t_f, cum, post, mean, std, terms)  # a _Step when asked for
+        return StreamUpdate(post, mean, std)
+
+    def _one_sample(self, y: ArrayLike) -> tuple[np.ndarray, bool, np.ndarray | None]:
+        """One sample checked, as a row (1, n_dims), with what is missing (see :meth:`_terms`).
+
+        Its values are checked as floats, without array calls (n_dims is small).
+        """
         y_arr = _as_floats(y, "y", InvalidDemonstrationError)
-        if y_arr.shape != (self.evidence.n_dims,):
+        if y_arr.shape != (self._n_dims,):
             raise InvalidDemonstrationError(
-                f"expected one sample y of shape ({self.evidence.n_dims},), got shape {y_arr.shape}"
+                f"expected one sample y of shape ({self._n_dims},), got shape {y_arr.shape}"
             )
         values = y_arr.tolist()
         if math.inf in values or -math.inf in values:
             raise InvalidDemonstrationError(
                 f"expected finite y (NaN for a missing value), got {values}"
             )
-        est = None
-        if phase is not None:
-            est = _as_floats(phase, "phase", InvalidParameterError).reshape(-1)
-            if est.shape != (1,):
-                raise InvalidParameterError(f"expected one phase estimate, got {phase!r}")
-        out = self._step(np.array([t_f]), y_arr[None, :], est)
-        return StreamUpdate(
-            out.class_posterior[0], float(out.phase_mean[0]), float(out.phase_std[0])
-        )
+        nan = [v != v for v in values]
+        if True not in nan:
+            return y_arr[None, :], False, None
+        return y_arr[None, :], True, np.array([False not in nan])
 
     def extend(
         self, t: ArrayLike, y: ArrayLike, phase: ArrayLike | None = None
@@ -205,16 +246,56 @@ class RecognitionStream:
                 raise InvalidParameterError(
                     f"expected phase estimates of shape {t_arr.shape}, got shape {est.shape}"
                 )
-        return self._result(self._step(t_arr, y_arr, est))
-
-    def _step(self, t: np.ndarray, y: np.ndarray, est: np.ndarray | None) -> _Step:
-        """The shared code of update and extend (inputs checked); commits only at the end."""
-        t0 = float(t[0]) if self._t0 is None else self._t0
-        since = t - t0
-        missing = np.isnan(y)
+        missing = np.isnan(y_arr)
         any_missing = bool(np.logical_or.reduce(missing, axis=None))
         none_seen = np.logical_and.reduce(missing, axis=1) if any_missing else None
-        est, history = self._estimates(since, y, est)
+        return self._result(self._step(t_arr, y_arr, est, any_missing, none_seen))
+
+    def _step(
+        self,
+        t: np.ndarray,
+        y: np.ndarray,
+        est: np.ndarray | None,
+        any_missing: bool,
+        none_seen: np.ndarray | None,
+    ) -> _Step:
+        """A run of samples (inputs checked): the running sums, posteriors, mixed moments."""
+        t0 = float(t[0]) if self._t0 is None else self._t0
+        terms, state, called = self._terms(t - t0, y, est, any_missing, none_seen)
+        cum = terms.increment.copy()
+        cum[0] += self._cum
+        np.add.accumulate(cum, axis=0, out=cum)
+        post = self._posterior(cum)
+        mixed = np.add.reduce(terms.moments * post[..., None], axis=1)  # (n, 2)
+        mean = np.minimum(np.maximum(mixed[:, 0], 0.0), 1.0)
+        std = np.sqrt(np.maximum(mixed[:, 1] - mixed[:, 0] ** 2, 0.0))
+        phase_post = _mixed_grid(terms.grid_posterior, post)
+        step = _Step(t, cum, terms.moments, post, mean, std, terms.grid_posterior, phase_post)
+        self._commit(t0, state, called, float(t[-1]), len(t), cum[-1].copy())
+        self._last = step
+        return step
+
+    def _terms(
+        self,
+        since: np.ndarray,
+        y: np.ndarray,
+        est: np.ndarray | None,
+        any_missing: bool,
+        none_seen: np.ndarray | None,
+    ) -> tuple[Terms, FilterState, bool]:
+        """The shared code of update and extend: each sample's terms; changes nothing.
+
+        Args:
+            since: Times since t0, shape (n,), in [s].
+            y: Samples, shape (n, n_dims), checked.
+            est: Phase estimates given, shape (n,), or None.
+            any_missing: Whether y holds a NaN.
+            none_seen: Which samples have nothing observed, shape (n,) (None: none missing).
+
+        Returns:
+            The terms, the filter's new state, whether the estimator was shown the samples.
+        """
+        est, called = self._estimates(since, y, est)
         ev, grid = self.evidence, self.phase_posteriors
         state = self._filter
         if self.method == "filter":
@@ -224,42 +305,26 @@ class RecognitionStream:
             terms = ev.integral(since, y, any_missing, grid)
         else:
             terms = ev.at_estimates(since, y, est, any_missing, grid)
-        inc = terms.increment
         if none_seen is not None:
-            inc[none_seen] = 0.0  # nothing observed: the sample changes nothing
-        step = self._combine(t, inc, terms)
-        # Commit: nothing above changed the stream.
-        self._t0, self._filter, self._history = t0, state, history
-        self._cum = step.log_evidence[-1].copy()
-        self._t_last = float(t[-1])
-        self._n_samples += len(t)
-        self._last = step
-        return step
+            terms.increment[none_seen] = 0.0  # nothing observed: the sample changes nothing
+        return terms, state, called
 
-    def _combine(self, t: np.ndarray, inc: np.ndarray, terms: Terms) -> _Step:
-        """Accumulate the evidence, the class posterior, the mixed phase moments."""
-        if len(t) == 1:
-            cum = inc + self._cum
-        else:
-            cum = inc.copy()
-            cum[0] += self._cum
-            np.add.accumulate(cum, axis=0, out=cum)
-        odds = cum - np.maximum.reduce(cum, axis=1, keepdims=True)
-        post = np.exp(np.maximum(odds, -self.evidence.max_log_odds, out=odds), out=odds)
-        post /= np.add.reduce(post, axis=1, keepdims=True)
-        mixed = np.add.reduce(terms.moments * post[..., None], axis=1)  # (n, 2)
-        if len(t) == 1:  # the same operations on two floats, without array calls
-            first, second = mixed[0].tolist()
-            mean = np.array([min(max(first, 0.0), 1.0)])
-            std = np.array([math.sqrt(max(second - first * first, 0.0))])
-        else:
-            mean = np.minimum(np.maximum(mixed[:, 0], 0.0), 1.0)
-            std = np.sqrt(np.maximum(mixed[:, 1] - mixed[:, 0] ** 2, 0.0))
-        phase_post = None
-        if terms.grid_posterior is not None:
-            phase_post = np.add.reduce(terms.grid_posterior * post[..., None], axis=1)
-            phase_post /= np.add.reduce(phase_post, axis=1, keepdims=True)
-        return _Step(t, cum, terms.moments, post, mean, std, terms.grid_posterior, phase_post)
+    def _commit(
+        self, t0: float, state: FilterState, called: bool, t_last: float, n: int, cum: np.ndarray
+    ) -> None:
+        """Take in what a run of n samples computed (nothing before this changed the stream)."""
+        self._t0, self._filter, self._cum = t0, state, cum
+        if called:
+            self._feed.commit(n)  # type: ignore[union-attr]
+        self._t_last = t_last
+        self._n_samples += n
+
+    def _posterior(self, cum: np.ndarray) -> np.ndarray:
+        """Class posteriors from running evidence (..., n_classes), floored at max_log_odds."""
+        odds = cum - np.maximum.reduce(cum, axis=-1, keepdims=True)
+        post = np.exp(np.maximum(odds, self._least_log_odds, out=odds), out=odds)
+        post /= np.add.reduce(post, axis=-1, keepdims=True)
+        return post
 
     def _result(self, step: _Step) -> RecognitionResult:
         grid = self.evidence.phase_grid
@@ -309,50 +374,33 @@ class RecognitionStream:
 
     def _estimates(
         self, since: np.ndarray, y: np.ndarray, est: np.ndarray | None
-    ) -> tuple[np.ndarray | None, tuple[np.ndarray, np.ndarray]]:
-        """The estimates of the new samples (checked), and the estimator's new history."""
-        history = self._history
+    ) -> tuple[np.ndarray | None, bool]:
+        """The estimates of the new samples (checked), and whether the estimator was called."""
         if self.method != "estimate":
             if est is not None:
                 raise InvalidParameterError(
                     f"phase estimates are used by method 'estimate' only, not {self.method!r}"
                 )
-            return None, history
+            return None, False
+        called = est is None
         if est is None:
-            if self.phase_estimate is None:
+            if self._feed is None:
                 raise InvalidParameterError(
                     "method 'estimate' needs phase estimates: give phase_estimate (an array of "
                     "shape (n_steps,) or a callable (t, y) -> phase), or pass phase= to update"
                 )
-            est, history = self._call_estimator(since, y)
+            est = self._feed.phases(since, y)
         _check_estimates(est)
-        return est, history
+        return est, called
 
-    def _call_estimator(
-        self, since: np.ndarray, y: np.ndarray
-    ) -> tuple[np.ndarray, tuple[np.ndarray, np.ndarray]]:
-        assert self.phase_estimate is not None
-        t_all = np.concatenate([self._history[0], since])
-        y_all = np.concatenate([self._history[1], y])
-        window = getattr(self.phase_estimate, "window", None)
-        if isinstance(window, int) and window > 0:  # it sees no further back: keep no more
-            keep = window + len(since)
-            t_all, y_all = t_all[-keep:], y_all[-keep:]
-        latest = getattr(self.phase_estimate, "estimate_latest", None)
-        if len(since) == 1 and callable(latest):  # one new sample: only its phase is needed
-            out = _as_floats(latest(t_all, y_all), "the estimator's phase", InvalidParameterError)
-            out = out.reshape(-1)
-            expected: tuple[int, ...] = (1,)
-        else:
-            out = _as_floats(
-                self.phase_estimate(t_all, y_all), "the estimator's phases", InvalidParameterError
-            )
-            expected = t_all.shape
-        if out.shape != expected:
-            raise InvalidParameterError(
-                f"expected the phase estimator to return shape {expected}, got {out.shape}"
-            )
-        return out[-len(since) :], (t_all, y_all)
+
+def _mixed_grid(class_phase: np.ndarray | None, post: np.ndarray) -> np.ndarray | None:
+    """The phase posterior on the grid (n, n_phase): the classes' mixed by ``post`` (n, K)."""
+    if class_phase is None:
+        return None
+    mixed = np.add.reduce(class_phase * post[..., None], axis=1)
+    mixed /= np.add.reduce(mixed, axis=1, keepdims=True)
+    return mixed
 
 
 def _check_estimates(est: np.ndarray) -> None:

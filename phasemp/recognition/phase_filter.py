@@ -38,7 +38,9 @@ log-weight is its log prior plus the sum of its samples' log-densities.
   likely hypotheses: a far class's samples all sit at the outlier floor, where its hypotheses
   tie and would otherwise never be pruned. Its new onsets come at its most likely rate only.
 
-The prior is :class:`~phasemp.recognition.timing_prior.TimingPrior`'s.
+The prior is :class:`~phasemp.recognition.timing_prior.TimingPrior`'s. The loops over the
+hypotheses (one sample's update, activation, pruning) are compiled:
+:mod:`~phasemp.recognition.cell_kernels`.
 """
 
 from __future__ import annotations

@@ -27,7 +27,9 @@ import numpy as np
 
 __all__ = ["activated", "cell_log_density", "cells_log_density", "filter_samples", "pruned"]
 
-_EXP_FLOOR = -700.0  # weights below exp(-700) of a class's best are 0 (see EXP_FLOOR)
+# Weights below exp(-700) of a class's best are 0: observation_model.EXP_FLOOR, for its reason;
+# it cannot be imported here (observation_model imports this module through whitening).
+_EXP_FLOOR = -700.0
 
 
 @numba.njit(cache=True, nogil=True, inline="always")
@@ -90,7 +92,7 @@ def filter_samples(
     floor: np.ndarray,
     rows: np.ndarray,
     phase_rows: np.ndarray,
-    starts: np.ndarray,
+    bounds: np.ndarray,
     onset: np.ndarray,
     rate: np.ndarray,
     log_w: np.ndarray,
@@ -109,7 +111,7 @@ def filter_samples(
         floor: Each sample's outlier floor ``log(eps U)``, shape (n,).
         rows: The cells' parameters (:attr:`GaussianTable.cell_rows`), (K n_cells, 2 n_par).
         phase_rows: Each cell's phase at its lower point and its step, (K n_cells, 2).
-        starts: Each class's first entry, then the number of entries, shape (K + 1,).
+        bounds: Each class's first entry, then the number of entries, shape (K + 1,).
         onset: Onset of each entry, shape (n_entries,), in [s] (0 for the lumps).
         rate: Its rate, shape (n_entries,), in [1/s] (0 for the lumps).
         log_w: Log-weights, (n_entries,), updated in place to those after the samples.
@@ -119,13 +121,13 @@ def filter_samples(
         weights: Out, unless it has no rows: the normalised weights, (n, n_entries).
         phases: Out with ``weights``: the entries' phases, (n, n_entries).
     """
-    n_classes = len(starts) - 1
+    n_classes = len(bounds) - 1
     n_cells = len(rows) // n_classes
     phase = np.empty(len(onset))
     keep = len(weights) > 0
     for i in range(len(t)):
         for k in range(n_classes):
-            a, b = starts[k], starts[k + 1]
+            a, b = bounds[k], bounds[k + 1]
             top = -np.inf
             for e in range(a, b):
                 u = 1.0 if e == a + 1 else min(max((t[i] - onset[e]) * rate[e], 0.0), 1.0)
@@ -158,7 +160,7 @@ def filter_samples(
 @numba.njit(cache=True, nogil=True)
 def pruned(
     t: float,
-    starts: np.ndarray,
+    bounds: np.ndarray,
     onset: np.ndarray,
     rate: np.ndarray,
     node: np.ndarray,
@@ -168,7 +170,7 @@ def pruned(
     prune: float,
     out_of_race: float,
     beam: int,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """One pruning (see :meth:`PhaseFilter._pruned`): the entries that stay.
 
     Finished hypotheses (``(t - onset) rate >= 1``) go into their class's "done" lump. Kept:
@@ -179,7 +181,7 @@ def pruned(
 
     Args:
         t: Time of the last sample, in [s] since t0.
-        starts: Each class's first entry, then the number of entries, shape (K + 1,).
+        bounds: Each class's first entry, then the number of entries, shape (K + 1,).
         onset: Onset of each entry, (n_entries,), in [s].
         rate: Its rate, (n_entries,), in [1/s].
         node: Index of its rate node, (n_entries,) (-1 for the lumps).
@@ -191,15 +193,15 @@ def pruned(
         beam: Entries besides the lumps that a class out of the race keeps.
 
     Returns:
-        The kept entries' class, onset, rate, node and log-weight, and their bounds.
+        The kept entries' onset, rate, node and log-weight, and their bounds.
     """
     log_w = log_w.copy()
     keep = np.zeros(len(onset), dtype=np.bool_)
     over = np.zeros(len(onset), dtype=np.bool_)
     best_class = log_total.max()
     best = np.empty(n_nodes + 1)
-    for k in range(len(starts) - 1):
-        a, b = starts[k], starts[k + 1]
+    for k in range(len(bounds) - 1):
+        a, b = bounds[k], bounds[k + 1]
         for e in range(a + 2, b):
             over[e] = (t - onset[e]) * rate[e] >= 1.0
         log_w[a + 1] = _log_add(log_w[a + 1], _log_sum(log_w[a:b], over[a:b]))
@@ -218,38 +220,31 @@ def pruned(
             keep[a + order[beam + 2 :]] = False
             keep[a], keep[a + 1] = True, True
         log_w[a:b] += log_total[k] - _log_sum(log_w[a:b], keep[a:b])
-    return _compacted(starts, keep, onset, rate, node, log_w)
+    return _compacted(bounds, keep, onset, rate, node, log_w)
 
 
 @numba.njit(cache=True, nogil=True)
 def _compacted(
-    starts: np.ndarray,
+    bounds: np.ndarray,
     keep: np.ndarray,
     onset: np.ndarray,
     rate: np.ndarray,
     node: np.ndarray,
     log_w: np.ndarray,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """The entries ``keep`` (every class keeps one at least), with their class and bounds."""
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The entries ``keep`` (every class keeps one at least), with their new bounds."""
     n = int(keep.sum())
-    klass_, onset_, rate_ = np.empty(n, np.intp), np.empty(n), np.empty(n)
-    node_, log_w_ = np.empty(n, np.intp), np.empty(n)
-    bounds = np.empty(len(starts), np.intp)
+    onset_, rate_, node_, log_w_ = np.empty(n), np.empty(n), np.empty(n, np.intp), np.empty(n)
+    new_bounds = np.empty(len(bounds), np.intp)
     j = 0
-    for k in range(len(starts) - 1):
-        bounds[k] = j
-        for e in range(starts[k], starts[k + 1]):
+    for k in range(len(bounds) - 1):
+        new_bounds[k] = j
+        for e in range(bounds[k], bounds[k + 1]):
             if keep[e]:
-                klass_[j], onset_[j], rate_[j], node_[j], log_w_[j] = (
-                    k,
-                    onset[e],
-                    rate[e],
-                    node[e],
-                    log_w[e],
-                )
+                onset_[j], rate_[j], node_[j], log_w_[j] = onset[e], rate[e], node[e], log_w[e]
                 j += 1
-    bounds[-1] = j
-    return klass_, onset_, rate_, node_, log_w_, bounds
+    new_bounds[-1] = j
+    return onset_, rate_, node_, log_w_, new_bounds
 
 
 @numba.njit(cache=True, nogil=True)
@@ -291,7 +286,7 @@ def activated(
     log_tail: np.ndarray,
     rates: np.ndarray,
     log_rate_prior: np.ndarray,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The entries with the hypotheses of new onsets appended to each class's.
 
     Each class's "waiting" lump gives the new onsets their prior mass, times the evidence it
@@ -314,20 +309,20 @@ def activated(
         log_rate_prior: Their log prior, (K, M).
 
     Returns:
-        The new entries' class, onset, rate, node and log-weight, and the new bounds.
+        The new entries' onset, rate, node and log-weight, and the new bounds.
     """
     n_classes, n_rates = rates.shape
     central = n_rates // 2
     size = len(onset) + n_classes * len(new_onsets) * n_rates
-    klass_, onset_, rate_ = np.empty(size, np.intp), np.empty(size), np.empty(size)
-    node_, log_w_ = np.empty(size, np.intp), np.empty(size)
+    onset_, rate_, log_w_ = np.empty(size), np.empty(size), np.empty(size)
+    node_ = np.empty(size, np.intp)
     new_bounds = np.empty(n_classes + 1, np.intp)
     j = 0
     for k in range(n_classes):
         a, b = bounds[k], bounds[k + 1]
         new_bounds[k] = j
         n = b - a
-        klass_[j : j + n], onset_[j : j + n], rate_[j : j + n] = k, onset[a:b], rate[a:b]
+        onset_[j : j + n], rate_[j : j + n] = onset[a:b], rate[a:b]
         node_[j : j + n], log_w_[j : j + n] = node[a:b], log_w[a:b]
         log_wait = log_w[a] - log_tail[k, 0]
         log_w_[j] = log_tail[k, 1] + log_wait
@@ -340,13 +335,7 @@ def activated(
                 if (t_first - new_onsets[i]) * rates[k, r] >= 1.0:
                     log_w_[done] = _log_add(log_w_[done], lw)
                     continue
-                klass_[j], onset_[j], rate_[j], node_[j], log_w_[j] = (
-                    k,
-                    new_onsets[i],
-                    rates[k, r],
-                    r,
-                    lw,
-                )
+                onset_[j], rate_[j], node_[j], log_w_[j] = new_onsets[i], rates[k, r], r, lw
                 j += 1
     new_bounds[n_classes] = j
-    return klass_[:j], onset_[:j], rate_[:j], node_[:j], log_w_[:j], new_bounds
+    return onset_[:j], rate_[:j], node_[:j], log_w_[:j], new_bounds

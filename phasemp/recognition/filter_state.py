@@ -23,7 +23,6 @@ class FilterState:
     come) and "done" (phase 1, the movements that are over), followed by its live hypotheses.
 
     Attributes:
-        klass: Class of each entry, shape (n_entries,), nondecreasing.
         bounds: Index of each class's first entry (its "waiting" state), then n_entries,
             shape (n_classes + 1,).
         onset: Onset of each entry, shape (n_entries,), in [s] since t0 (0 for the lumps).
@@ -37,7 +36,6 @@ class FilterState:
         n_seen: Number of samples taken in.
     """
 
-    klass: np.ndarray
     bounds: np.ndarray
     onset: np.ndarray
     rate: np.ndarray

@@ -168,13 +168,12 @@ class PhaseFilter:
     def initial_state(self) -> FilterState:
         """The state before any sample: every hypothesis waiting."""
         k = self.n_classes
-        klass = np.repeat(np.arange(k), 2)
         log_w = np.zeros(2 * k)
         log_w[0::2] = self.timing.log_tail[:, 0]  # all onsets to come
         log_w[1::2] = -np.inf
         zero, no_node, bounds = np.zeros(2 * k), np.full(2 * k, -1), np.arange(0, 2 * k + 1, 2)
         return FilterState(
-            klass, bounds, zero, zero, no_node, log_w, np.zeros(k), self.timing.lattice_lo, 0
+            bounds, zero, zero, no_node, log_w, np.zeros(k), self.timing.lattice_lo, 0
         )
 
     def run(
@@ -225,7 +224,7 @@ class PhaseFilter:
     ) -> tuple[FilterState, np.ndarray, np.ndarray, np.ndarray | None]:
         """Samples up to the next pruning: activation, Bayes' rule per sample, pruning."""
         state = self._activate(state, float(t[0]), float(t[-1]))
-        n, k, n_entries = len(t), self.n_classes, len(state.klass)
+        n, k, n_entries = len(t), self.n_classes, len(state.log_w)
         log_w, log_total = state.log_w.copy(), state.log_total.copy()
         inc, moments = np.empty((n, k)), np.empty((n, k, 2))
         shape = (n, n_entries) if grid is not None else (0, n_entries)
@@ -251,9 +250,9 @@ class PhaseFilter:
                 w[part],
                 phase[part],
             )
-        post = None if grid is None else self._on_grid(phase, w, state.klass, grid)
+        post = None if grid is None else self._on_grid(phase, w, state.bounds, grid)
         new = FilterState(  # not dataclasses.replace: 7 us of a 90 us stream update
-            *(state.klass, state.bounds, state.onset, state.rate, state.node),
+            *(state.bounds, state.onset, state.rate, state.node),
             *(log_w, log_total, state.next_onset, state.n_seen + n),
         )
         if new.n_seen % self.prune_every == 0 or new.n_seen == 1:
@@ -275,7 +274,7 @@ class PhaseFilter:
         # A class out of the race takes its new onsets at its most likely rate only (its
         # beam renormalises the mass at the next pruning).
         out = state.log_total < state.log_total.max() - self.out_of_race
-        klass, onset, rate, node, log_w, bounds = activated(
+        onset, rate, node, log_w, bounds = activated(
             state.bounds,
             state.onset,
             state.rate,
@@ -290,7 +289,7 @@ class PhaseFilter:
             self.log_rate_prior,
         )
         return FilterState(
-            klass, bounds, onset, rate, node, log_w, state.log_total, last + 1, state.n_seen
+            bounds, onset, rate, node, log_w, state.log_total, last + 1, state.n_seen
         )
 
     def _pruned(self, state: FilterState, t: float) -> FilterState:
@@ -306,7 +305,7 @@ class PhaseFilter:
         log-likelihood of every class is what it was and each increment stays a weighted mean
         of the sample's densities, whatever was dropped.
         """
-        klass, onset, rate, node, log_w, bounds = pruned(
+        onset, rate, node, log_w, bounds = pruned(
             t,
             state.bounds,
             state.onset,
@@ -320,15 +319,16 @@ class PhaseFilter:
             self.beam,
         )
         return FilterState(
-            klass, bounds, onset, rate, node, log_w, state.log_total, state.next_onset, state.n_seen
+            bounds, onset, rate, node, log_w, state.log_total, state.next_onset, state.n_seen
         )
 
     def _on_grid(
-        self, phase: np.ndarray, w: np.ndarray, klass: np.ndarray, grid: np.ndarray
+        self, phase: np.ndarray, w: np.ndarray, bounds: np.ndarray, grid: np.ndarray
     ) -> np.ndarray:
         """Per-class posteriors on the library's grid, (n, K, n_phase), from the entries'."""
         n, j = len(phase), len(grid)
         lo, frac = neighbours(phase, grid)
+        klass = np.repeat(np.arange(self.n_classes), np.diff(bounds))
         base = (np.arange(n)[:, None] * self.n_classes + klass) * j
         index = np.concatenate([base + lo, base + lo + 1], axis=1).ravel()
         weight = np.concatenate([w * (1.0 - frac), w * frac], axis=1).ravel()

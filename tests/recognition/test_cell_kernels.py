@@ -69,12 +69,12 @@ def test_a_pruning_keeps_each_class_mass_and_drops_only_what_its_rules_drop():
     log_w[bounds[1] : bounds[2]] -= 1000.0
     t, prune, race, beam = 1.2, 60.0, 600.0, 6
     args = (t, bounds, onset, rate, node, log_w, log_total, 5, prune, race, beam)
-    klass2, onset2, rate2, node2, log_w2, bounds2 = pruned(*args)
+    onset2, rate2, node2, log_w2, bounds2 = pruned(*args)
     over = (t - onset) * rate >= 1.0
     for k in range(3):
         a, b = bounds[k], bounds[k + 1]
         kept = slice(bounds2[k], bounds2[k + 1])
-        assert np.all(klass2[kept] == k) and np.all(node2[kept][:2] == -1)
+        assert np.all(node2[kept][:2] == -1)  # each class's group opens with its lumps
         # The kept entries carry the class's whole mass.
         assert special.logsumexp(log_w2[kept]) == pytest.approx(log_total[k], abs=1e-9)
         # Finished hypotheses went into "done"; the rest are kept exactly by the node rule.
@@ -117,7 +117,7 @@ def test_activation_splits_the_waiting_mass_over_the_new_onsets_and_rates():
     t_first = 1.3  # class 0: over by then at 0.1 at rates 1 and 2, at 0.6 at rate 2
     entries = (bounds, onset, rate, node, log_w)
     prior = (new_onsets, log_mass, log_tail, rates, log_rate_prior)
-    klass2, onset2, rate2, node2, log_w2, bounds2 = activated(*entries, out, t_first, *prior)
+    onset2, rate2, node2, log_w2, bounds2 = activated(*entries, out, t_first, *prior)
     for k in range(2):
         a, b = bounds[k], bounds[k + 1]
         new = slice(bounds2[k], bounds2[k + 1])
@@ -135,5 +135,5 @@ def test_activation_splits_the_waiting_mass_over_the_new_onsets_and_rates():
         np.testing.assert_allclose(log_w2[new][n_old:], fresh_w, rtol=1e-14)
         done = [log_mass[k, j[o]] + log_rate_prior[k, r] + evidence for o, r in finished]
         assert log_w2[new][1] == pytest.approx(special.logsumexp([log_w[a + 1], *done]))
-        assert np.all(klass2[new] == k)
+        assert np.all(node2[new][:2] == -1)  # each class's group opens with its lumps
         assert len(finished) == (3 if k == 0 else 0)  # the data exercise both branches
